@@ -1,0 +1,1 @@
+"""demos stage of watchdemo."""

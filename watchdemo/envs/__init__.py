@@ -1,0 +1,1 @@
+"""envs stage of watchdemo."""

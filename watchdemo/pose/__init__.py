@@ -1,0 +1,1 @@
+"""pose stage of watchdemo."""
