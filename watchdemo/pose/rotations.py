@@ -1,0 +1,167 @@
+"""Rotations as the pose stage uses them: quaternions (w first), matrices and the 6-D representation.
+
+All functions take batches: quaternions are ``(..., 4)`` arrays ``(w, x, y, z)``, rotation matrices
+``(..., 3, 3)``. A rotation matrix ``R`` maps vectors from a child frame to its parent frame
+(``v_parent = R @ v_child``), so its columns are the child's axes seen in the parent.
+
+The 6-D representation (Zhou et al., CVPR 2019, as the seed paper uses it) is the first two columns
+of the matrix, flattened as ``(a1x, a1y, a1z, a2x, a2y, a2z)``; :func:`sixd_to_matrix` maps any six
+numbers back onto a rotation by Gram-Schmidt. The matrix/6-D functions only use indexing, arithmetic
+and ``sqrt``, so they work on NumPy arrays and on torch tensors alike (the models use them too).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_multiply(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """Hamilton product ``q1 * q2`` (apply ``q2`` first, then ``q1``)."""
+    w1, x1, y1, z1 = np.moveaxis(np.asarray(q1, dtype=float), -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(np.asarray(q2, dtype=float), -1, 0)
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate, the inverse of a unit quaternion."""
+    return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """Scale to unit length."""
+    q = np.asarray(q, dtype=float)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)``."""
+    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def matrix_to_quat(m: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w >= 0) of rotation matrices, numerically stable for every rotation."""
+    m = np.asarray(m, dtype=float)
+    # Shepperd's method: pick the largest of the four squared components to divide by.
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    squares = np.stack(
+        [
+            1 + trace,
+            1 + 2 * m[..., 0, 0] - trace,
+            1 + 2 * m[..., 1, 1] - trace,
+            1 + 2 * m[..., 2, 2] - trace,
+        ],
+        axis=-1,
+    )
+    best = np.argmax(squares, axis=-1)
+    s = np.sqrt(np.maximum(np.take_along_axis(squares, best[..., None], axis=-1)[..., 0], 1e-12))
+    candidates = np.stack(
+        [
+            np.stack([s, (m[..., 2, 1] - m[..., 1, 2]) / s, (m[..., 0, 2] - m[..., 2, 0]) / s,
+                      (m[..., 1, 0] - m[..., 0, 1]) / s], axis=-1),
+            np.stack([(m[..., 2, 1] - m[..., 1, 2]) / s, s, (m[..., 0, 1] + m[..., 1, 0]) / s,
+                      (m[..., 0, 2] + m[..., 2, 0]) / s], axis=-1),
+            np.stack([(m[..., 0, 2] - m[..., 2, 0]) / s, (m[..., 0, 1] + m[..., 1, 0]) / s, s,
+                      (m[..., 1, 2] + m[..., 2, 1]) / s], axis=-1),
+            np.stack([(m[..., 1, 0] - m[..., 0, 1]) / s, (m[..., 0, 2] + m[..., 2, 0]) / s,
+                      (m[..., 1, 2] + m[..., 2, 1]) / s, s], axis=-1),
+        ],
+        axis=-2,
+    )
+    q = 0.5 * np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def axis_angle_to_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices about ``axis`` (``(..., 3)`` or ``(3,)``) by ``angle`` radians (Rodrigues)."""
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = np.asarray(angle, dtype=float)[..., None, None]
+    x, y, z = np.moveaxis(axis, -1, 0)
+    zero = np.zeros_like(x)
+    k = np.stack(
+        [np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2
+    )
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
+def rot_x(angle: np.ndarray) -> np.ndarray:
+    """Rotations about x by ``angle`` radians (any shape), ``(..., 3, 3)``."""
+    return axis_angle_to_matrix(np.array([1.0, 0.0, 0.0]), angle)
+
+
+def rot_y(angle: np.ndarray) -> np.ndarray:
+    """Rotations about y by ``angle`` radians (any shape), ``(..., 3, 3)``."""
+    return axis_angle_to_matrix(np.array([0.0, 1.0, 0.0]), angle)
+
+
+def rot_z(angle: np.ndarray) -> np.ndarray:
+    """Rotations about z by ``angle`` radians (any shape), ``(..., 3, 3)``."""
+    return axis_angle_to_matrix(np.array([0.0, 0.0, 1.0]), angle)
+
+
+def heading(m: np.ndarray) -> np.ndarray:
+    """Heading (rotation about the vertical z axis) of rotations, radians.
+
+    It is the direction of the rotated x axis projected onto the horizontal plane: for the watch
+    held with the forearm stretched forward (device x along the forearm), the body's facing direction.
+    """
+    m = np.asarray(m, dtype=float)
+    return np.arctan2(m[..., 1, 0], m[..., 0, 0])
+
+
+def matrix_to_sixd(m):
+    """6-D representation ``(..., 6)``: the first two columns of ``(..., 3, 3)`` matrices."""
+    first, second = m[..., :, 0], m[..., :, 1]
+    return _concat(first, second)
+
+
+def sixd_to_matrix(d):
+    """Rotation matrices ``(..., 3, 3)`` from 6-D representations by Gram-Schmidt (the paper's f)."""
+    a1, a2 = d[..., 0:3], d[..., 3:6]
+    b1 = a1 / _norm(a1)
+    b2 = a2 - (b1 * a2).sum(-1, keepdims=True) * b1
+    b2 = b2 / _norm(b2)
+    b3 = _cross(b1, b2)
+    return _stack_columns(b1, b2, b3)
+
+
+def _norm(v):
+    return ((v * v).sum(-1, keepdims=True) + 1e-12) ** 0.5
+
+
+def _cross(a, b):
+    ax, ay, az = a[..., 0:1], a[..., 1:2], a[..., 2:3]
+    bx, by, bz = b[..., 0:1], b[..., 1:2], b[..., 2:3]
+    return _concat(ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
+
+
+def _concat(*parts):
+    if isinstance(parts[0], np.ndarray):
+        return np.concatenate(parts, axis=-1)
+    import torch
+
+    return torch.cat(parts, dim=-1)
+
+
+def _stack_columns(*columns):
+    if isinstance(columns[0], np.ndarray):
+        return np.stack(columns, axis=-1)
+    import torch
+
+    return torch.stack(columns, dim=-1)
