@@ -36,7 +36,7 @@ JOINT_LIMITS = np.radians(
             [-90.0, 150.0],  # elevation: hanging down ... overhead
             [-60.0, 90.0],  # humeral rotation: external ... internal
             [0.0, 145.0],  # elbow flexion
-            [-80.0, 90.0],  # forearm: supination ... pronation
+            [-80.0, 100.0],  # forearm: supination ... pronation
         ]
     )
 )
@@ -118,3 +118,21 @@ def segment_rotation(direction: np.ndarray, reference_up: np.ndarray) -> np.ndar
     z /= np.linalg.norm(z, axis=-1, keepdims=True)
     y = np.cross(z, x)
     return np.stack([x, y, z], axis=-1)
+
+
+def joints_from_rotations(upper: np.ndarray, lower: np.ndarray) -> np.ndarray:
+    """Joint angles ``(..., 5)`` of segment rotations: the inverse of :func:`joint_rotations`.
+
+    Exact away from the representation's singular poses (upper arm straight up or down, arm fully
+    straight), where the split between the coupled angles is arbitrary but the rotations still match.
+    """
+    direction = upper[..., :, 0]
+    azimuth = np.arctan2(direction[..., 1], direction[..., 0])
+    elevation = np.arcsin(np.clip(direction[..., 2], -1.0, 1.0))
+    base = rot_z(azimuth) @ rot_y(-elevation)
+    roll = np.swapaxes(base, -1, -2) @ upper
+    humeral = np.arctan2(roll[..., 2, 1], roll[..., 1, 1])
+    elbow = np.swapaxes(upper, -1, -2) @ lower
+    flexion = np.arctan2(elbow[..., 2, 0], elbow[..., 0, 0])
+    twist = np.arctan2(-elbow[..., 1, 2], elbow[..., 1, 1])
+    return np.stack([azimuth, elevation, humeral, flexion, twist], axis=-1)

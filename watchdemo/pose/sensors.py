@@ -1,0 +1,183 @@
+"""The virtual watch's sensors: from a true arm motion to the 28 fields of the app's datagrams.
+
+What each field is, and how the real app composes it, is in ``reference/watch-protocol.md``. The
+model here follows it field by field:
+
+- datagram intervals: at least the app's 4 ms sleep plus an exponential wait for fresh readings
+  (mean about 12 ms, 84 Hz, as in the authors' recordings);
+- ``rotvec``: the true watch orientation in East-North-Up (body heading about up), with jitter and
+  a slowly drifting heading error (the magnetometer's);
+- ``gyro`` and ``lacc``: time-weighted means over each interval of the true angular velocity and
+  linear acceleration in the device frame, with per-watch bias and noise, and linear acceleration
+  errors that grow with rotation speed (Android subtracts a lagging gravity estimate);
+- ``lvel``: linear acceleration integrated over the interval;
+- ``grav``: gravity in the device frame, as an accelerometer at rest reads it;
+- ``pressure``: ambient pressure falling 0.12 hPa per metre of watch height, drifting slowly, with
+  the barometer's noise, updated at 25 Hz;
+- fields 23..27: the calibration the app computes (the means of its two 3-second holds), repeated in
+  every datagram once calibration is complete.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+
+import numpy as np
+
+from watchdemo.pose.rotations import matrix_to_quat, quat_multiply, quat_normalize, rot_z
+from watchdemo.pose.virtual_human import MOTION_RATE_HZ, ArmMotion, Phase, Subject
+
+GRAVITY = 9.81
+HPA_PER_METRE = 0.12
+BAROMETER_RATE_HZ = 25.0
+UNCALIBRATED_FORWARD = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+@dataclasses.dataclass
+class WatchStream:
+    """Datagram fields and the true motion sample each datagram was taken at."""
+
+    fields: np.ndarray  #: (N, 28) float32, protocol order
+    send_time_s: np.ndarray  #: (N,) seconds from the motion's start
+    sample_index: np.ndarray  #: (N,) index into the motion's time grid
+
+
+def datagram_times(duration_s: float, subject: Subject, rng: np.random.Generator) -> np.ndarray:
+    """Send times of the app's datagrams over ``duration_s`` seconds."""
+    sensor = subject.sensor
+    expected = int(duration_s / (sensor.dt_min_s + sensor.dt_mean_extra_s) * 1.2) + 16
+    intervals = sensor.dt_min_s + rng.exponential(sensor.dt_mean_extra_s, expected)
+    times = np.cumsum(intervals)
+    return times[times < duration_s - 1.0 / MOTION_RATE_HZ]
+
+
+def watch_clock_fields(start: datetime.datetime, times_s: np.ndarray) -> np.ndarray:
+    """Fields 1..4 (hour, minute, second, nano) of the watch's wall clock at ``times_s``."""
+    midnight = start.replace(hour=0, minute=0, second=0, microsecond=0)
+    of_day = (start - midnight).total_seconds() + times_s
+    of_day = np.mod(of_day, 86400.0)
+    whole = np.floor(of_day)
+    return np.stack(
+        [whole // 3600, (whole // 60) % 60, whole % 60, np.round((of_day - whole) * 1e9)], axis=1
+    )
+
+
+def simulate_watch(
+    motion: ArmMotion,
+    subject: Subject,
+    rng: np.random.Generator,
+    start_clock: datetime.datetime,
+    send_calibration: bool = True,
+) -> WatchStream:
+    """Simulate the watch app's datagrams over ``motion`` for ``subject`` (see the module docstring)."""
+    sensor = subject.sensor
+    dt_grid = 1.0 / MOTION_RATE_HZ
+    elbow, wrist = motion.positions(subject)
+    forearm = wrist - elbow
+    forearm /= np.linalg.norm(forearm, axis=1, keepdims=True)
+    watch_position = wrist - subject.watch_offset_m * forearm
+    device_in_body = motion.lower @ subject.mount
+
+    # Orientation in East-North-Up: body heading, plus the magnetometer's drifting heading error.
+    n = len(motion.phase)
+    drift = np.cumsum(rng.normal(0.0, sensor.heading_drift_rad_per_sqrt_s * np.sqrt(dt_grid), n))
+    device_in_enu = rot_z(subject.heading_rad + drift) @ device_in_body
+
+    # Angular velocity in the device frame at the grid's midpoints, integrated along the grid.
+    q = matrix_to_quat(device_in_enu)
+    q_next = q[1:] * np.sign((q[:-1] * q[1:]).sum(axis=1, keepdims=True))
+    delta = quat_multiply(q[:-1] * np.array([1, -1, -1, -1]), q_next)
+    omega = 2.0 * delta[:, 1:] / dt_grid
+    omega_integral = np.vstack([np.zeros((1, 3)), np.cumsum(omega * dt_grid, axis=0)])
+
+    # Linear acceleration (body frame is inertial: the person stands still) in the device frame.
+    accel_body = np.gradient(np.gradient(watch_position, dt_grid, axis=0), dt_grid, axis=0)
+    accel_device = np.einsum("nji,nj->ni", device_in_body, accel_body)
+    accel_integral = np.vstack(
+        [np.zeros((1, 3)), np.cumsum(0.5 * (accel_device[1:] + accel_device[:-1]) * dt_grid, axis=0)]
+    )
+
+    times = datagram_times(n * dt_grid, subject, rng)
+    count = len(times)
+    grid_position = times / dt_grid
+    index = np.minimum(np.round(grid_position).astype(int), n - 1)
+    intervals = np.diff(np.concatenate([[0.0], times]))
+
+    def interval_mean(integral: np.ndarray) -> np.ndarray:
+        at = np.stack([np.interp(grid_position, np.arange(len(integral)), integral[:, k]) for k in range(3)], 1)
+        before = np.vstack([integral[:1], at[:-1]])
+        return (at - before) / intervals[:, None]
+
+    gyro = interval_mean(omega_integral)
+    rotation_speed = np.linalg.norm(gyro, axis=1, keepdims=True)
+    gyro += sensor.gyro_bias + rng.normal(0.0, sensor.gyro_noise, (count, 3))
+    lacc = interval_mean(accel_integral)
+    lacc += sensor.accel_bias + rng.normal(0.0, 1.0, (count, 3)) * (
+        sensor.accel_noise + sensor.accel_fusion_error * rotation_speed
+    )
+    lvel = lacc * intervals[:, None]
+
+    orientation = device_in_enu[index]
+    gravity = GRAVITY * orientation[:, 2, :]  # world up, seen in the device frame
+    gravity += rng.normal(0.0, sensor.gravity_noise, (count, 3))
+    jitter = np.concatenate([np.ones((count, 1)), rng.normal(0.0, sensor.orientation_noise_rad / 2, (count, 3))], 1)
+    rotvec = quat_normalize(quat_multiply(matrix_to_quat(orientation), jitter))
+    rotvec *= np.where(rotvec[:, :1] < 0, -1.0, 1.0)
+
+    pressure = _barometer(watch_position[:, 2], dt_grid, times, subject, rng)
+
+    fields = np.zeros((count, 28), dtype=np.float64)
+    fields[:, 0] = np.minimum(intervals, 1.0)
+    fields[0, 0] = 1.0
+    fields[:, 1:5] = watch_clock_fields(start_clock, times)
+    fields[:, 5:9] = rotvec
+    fields[:, 9] = sensor.rotvec_confidence
+    fields[:, 10:13] = gyro
+    fields[:, 13:16] = lvel
+    fields[:, 16:19] = lacc
+    fields[:, 19] = pressure
+    fields[:, 20:23] = gravity
+    fields[:, 23:27] = UNCALIBRATED_FORWARD
+    if send_calibration:
+        _add_calibration_fields(fields, motion.phase[index])
+    return WatchStream(fields=fields.astype(np.float32), send_time_s=times, sample_index=index)
+
+
+def _barometer(
+    height_m: np.ndarray, dt_grid: float, times: np.ndarray, subject: Subject, rng: np.random.Generator
+) -> np.ndarray:
+    """Latest barometer reading at each datagram time."""
+    sensor = subject.sensor
+    reading_times = np.arange(0.0, times[-1] + 1.0, 1.0 / BAROMETER_RATE_HZ)
+    height = np.interp(reading_times, np.arange(len(height_m)) * dt_grid, height_m)
+    drift = np.cumsum(rng.normal(0.0, sensor.pressure_drift_hpa_per_sqrt_s * np.sqrt(1 / BAROMETER_RATE_HZ),
+                                 len(reading_times)))
+    readings = sensor.pressure_hpa - HPA_PER_METRE * height + drift
+    readings += rng.normal(0.0, sensor.pressure_noise_hpa, len(reading_times))
+    latest = np.searchsorted(reading_times, times, side="right") - 1
+    return readings[np.maximum(latest, 0)]
+
+
+def _add_calibration_fields(fields: np.ndarray, phase: np.ndarray) -> None:
+    """Fill fields 23..27 as the app does: means of its holds, sent from the end of step 2 on."""
+    chest = phase == Phase.CALIB_CHEST
+    forward = phase == Phase.CALIB_FORWARD
+    if not chest.any() or not forward.any():
+        return
+    # The app records 3 s after the user starts each step; the holds are a little longer than that.
+    chest_rows = _first_seconds(fields, chest, 3.0)
+    forward_rows = _first_seconds(fields, forward, 3.0)
+    quats = fields[forward_rows, 5:9]
+    quats = quats * np.sign(quats @ quats[0])[:, None]
+    mean_forward = quat_normalize(quats.mean(axis=0))
+    done = np.flatnonzero(forward)[-1] + 1
+    fields[done:, 23:27] = mean_forward
+    fields[done:, 27] = fields[chest_rows, 19].mean()
+
+
+def _first_seconds(fields: np.ndarray, mask: np.ndarray, seconds: float) -> np.ndarray:
+    """Rows of ``mask`` within the first ``seconds`` (by the dt field) of that phase."""
+    rows = np.flatnonzero(mask)
+    elapsed = np.cumsum(fields[rows, 0])
+    return rows[elapsed <= seconds + 1e-9]

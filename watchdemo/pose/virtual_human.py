@@ -1,0 +1,372 @@
+"""The virtual human: varied subjects and the arm motions they make, with the true pose at every instant.
+
+A :class:`Subject` is one simulated person wearing one watch: arm lengths, how the watch sits on the
+wrist, which way they face, the weather (barometric pressure) and the quirks of their watch's
+sensors. An :class:`ArmMotion` is the true arm pose sampled densely in time (:data:`MOTION_RATE_HZ`):
+segment rotations in the body frame plus a phase label per sample. :class:`MotionBuilder` composes
+motions from holds, joint-space moves (natural random motion) and Cartesian wrist paths
+(reach-and-place arcs), always continuing smoothly from where the arm is.
+
+The sensor model that turns a motion into watch datagrams lives in :mod:`watchdemo.pose.sensors`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+
+import numpy as np
+
+from watchdemo.pose.kinematics import (
+    JOINT_LIMITS,
+    arm_positions,
+    joint_rotations,
+    joints_from_rotations,
+    segment_rotation,
+    swivel_ik,
+)
+from watchdemo.pose.rotations import rot_x, rot_y, rot_z
+
+#: Rate at which motions are sampled; sensor readings are averaged from this grid.
+MOTION_RATE_HZ = 500.0
+
+
+class Phase(enum.IntEnum):
+    """What the person is doing at a sample (stored per sample in motions and in ground truth)."""
+
+    IDLE = 0  #: arm relaxed before calibration
+    CALIB_CHEST = 1  #: holding the watch still at chest height (calibration step 1)
+    CALIB_FORWARD = 2  #: holding the arm stretched forward (calibration step 2)
+    REST = 3  #: holding still at the start position between demonstrations
+    DEMO = 4  #: carrying the cube from the start to a shelf goal
+    PLACE = 5  #: holding the cube at the goal while releasing it
+    RETURN = 6  #: going back to the start position
+    RANDOM = 7  #: natural random arm motion
+    TRANSITION = 8  #: moving between any of the above
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorProfile:
+    """Noise, bias and timing quirks of one watch (all per-subject constants)."""
+
+    gyro_bias: np.ndarray  #: rad/s, device frame
+    gyro_noise: float  #: rad/s, per datagram
+    accel_bias: np.ndarray  #: m/s^2, device frame, linear acceleration
+    accel_noise: float  #: m/s^2, per datagram
+    accel_fusion_error: float  #: extra linear-acceleration error per rad/s of rotation (gravity lag)
+    gravity_noise: float  #: m/s^2
+    orientation_noise_rad: float  #: rotation-vector jitter per datagram
+    heading_drift_rad_per_sqrt_s: float  #: random walk of the rotation vector's heading
+    rotvec_confidence: float  #: the heading-accuracy field the watch reports
+    pressure_hpa: float  #: ambient pressure at shoulder height on the day
+    pressure_noise_hpa: float
+    pressure_drift_hpa_per_sqrt_s: float  #: weather and ventilation drift
+    dt_min_s: float  #: the app's minimum sleep between datagrams
+    dt_mean_extra_s: float  #: mean of the exponential part of the interval
+
+
+@dataclasses.dataclass(frozen=True)
+class Subject:
+    """One virtual person wearing a watch on the left wrist."""
+
+    upper_arm_m: float  #: shoulder to elbow
+    lower_arm_m: float  #: elbow to wrist
+    watch_offset_m: float  #: how far up the forearm from the wrist the watch sits
+    mount: np.ndarray  #: (3, 3) the watch's device frame in the forearm's segment frame
+    heading_rad: float  #: facing direction in East-North-Up (body x axis, about up from east)
+    speed: float  #: how briskly this person moves (1 is typical)
+    sensor: SensorProfile
+
+    @property
+    def reach_m(self) -> float:
+        """Shoulder-to-wrist length of the stretched arm."""
+        return self.upper_arm_m + self.lower_arm_m
+
+
+#: Nominal watch mounting: device x along the forearm towards the hand, screen (device z) on the
+#: back of the wrist, which faces the forearm frame's +y at zero twist (thumb forward, arm hanging).
+NOMINAL_MOUNT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def sample_subject(rng: np.random.Generator) -> Subject:
+    """Draw a subject: adult arm lengths, a slightly crooked watch, a random heading and day."""
+    tilt = rot_x(rng.normal(0.0, np.radians(8.0))) @ rot_y(rng.normal(0.0, np.radians(4.0)))
+    tilt = tilt @ rot_z(rng.normal(0.0, np.radians(4.0)))
+    sensor = SensorProfile(
+        gyro_bias=rng.normal(0.0, 0.01, 3),
+        gyro_noise=rng.uniform(0.01, 0.04),
+        accel_bias=rng.normal(0.0, 0.03, 3),
+        accel_noise=rng.uniform(0.05, 0.2),
+        accel_fusion_error=rng.uniform(0.02, 0.1),
+        gravity_noise=rng.uniform(0.01, 0.05),
+        orientation_noise_rad=np.radians(rng.uniform(0.1, 0.5)),
+        heading_drift_rad_per_sqrt_s=np.radians(rng.uniform(0.02, 0.15)),
+        rotvec_confidence=float(rng.choice([0.0, -1.0, rng.uniform(0.1, 0.6)])),
+        pressure_hpa=rng.uniform(975.0, 1035.0),
+        pressure_noise_hpa=rng.uniform(0.005, 0.02),
+        pressure_drift_hpa_per_sqrt_s=rng.uniform(0.001, 0.004),
+        dt_min_s=rng.uniform(0.0035, 0.0045),
+        dt_mean_extra_s=rng.uniform(0.006, 0.009),
+    )
+    return Subject(
+        upper_arm_m=rng.uniform(0.27, 0.34),
+        lower_arm_m=rng.uniform(0.23, 0.28),
+        watch_offset_m=rng.uniform(0.02, 0.05),
+        mount=NOMINAL_MOUNT @ tilt,
+        heading_rad=rng.uniform(-np.pi, np.pi),
+        speed=rng.uniform(0.75, 1.3),
+        sensor=sensor,
+    )
+
+
+@dataclasses.dataclass
+class ArmMotion:
+    """The true arm pose on a regular time grid (:data:`MOTION_RATE_HZ`), body frame."""
+
+    upper: np.ndarray  #: (T, 3, 3) upper-arm rotations
+    lower: np.ndarray  #: (T, 3, 3) forearm rotations
+    phase: np.ndarray  #: (T,) int, :class:`Phase` codes
+    demo: np.ndarray  #: (T,) int, index of the goal being demonstrated, -1 elsewhere
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times in seconds from the motion's start."""
+        return np.arange(len(self.phase)) / MOTION_RATE_HZ
+
+    def positions(self, subject: Subject) -> tuple[np.ndarray, np.ndarray]:
+        """Elbow and wrist positions ``(T, 3)`` of this motion for ``subject``'s arm."""
+        return arm_positions(self.upper, self.lower, subject.upper_arm_m, subject.lower_arm_m)
+
+
+def minimum_jerk(n: int) -> np.ndarray:
+    """Minimum-jerk progress from 0 to 1 over ``n`` samples (the classic human reaching profile)."""
+    s = np.linspace(0.0, 1.0, max(n, 2))
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+class MotionBuilder:
+    """Composes an :class:`ArmMotion` piece by piece, each piece starting where the arm is.
+
+    Every piece adds a slight postural sway, so holding still looks like a person holding still.
+    """
+
+    def __init__(self, subject: Subject, rng: np.random.Generator, start_joints: np.ndarray):
+        self.subject = subject
+        self.rng = rng
+        self._joints: list[np.ndarray] = [np.asarray(start_joints, dtype=float)[None]]
+        self._phase: list[np.ndarray] = [np.array([Phase.IDLE])]
+        self._demo: list[np.ndarray] = [np.array([-1])]
+
+    @property
+    def joints(self) -> np.ndarray:
+        """The arm's current joint angles."""
+        return self._joints[-1][-1]
+
+    def hold(self, seconds: float, phase: Phase, demo: int = -1) -> None:
+        """Stay at the current pose for ``seconds``."""
+        n = max(int(seconds * MOTION_RATE_HZ), 1)
+        self._append(np.repeat(self.joints[None], n, axis=0), phase, demo)
+
+    def move_joints(self, target: np.ndarray, seconds: float, phase: Phase, demo: int = -1) -> None:
+        """Move to joint angles ``target`` along a minimum-jerk profile in joint space."""
+        n = max(int(seconds * MOTION_RATE_HZ), 2)
+        progress = minimum_jerk(n + 1)[1:, None]
+        start = self.joints
+        self._append(start + progress * (np.asarray(target) - start), phase, demo)
+
+    def move_wrist(
+        self,
+        waypoints: np.ndarray,
+        seconds: float,
+        phase: Phase,
+        demo: int = -1,
+        swivel: float = 0.2,
+        twist: float | None = None,
+    ) -> None:
+        """Carry the wrist through body-frame ``waypoints`` ``(K, 3)`` on a smooth, human-like arc.
+
+        The wrist moves along a smooth curve through the current wrist position and the waypoints
+        with a minimum-jerk speed profile; the elbow follows by swivel-angle IK (``swivel`` radians
+        from the lowest elbow), and the forearm twist blends from its current value to ``twist``.
+        """
+        n = max(int(seconds * MOTION_RATE_HZ), 2)
+        start_rot = joint_rotations(self.joints)
+        _, start_wrist = arm_positions(start_rot.upper, start_rot.lower, *self._lengths())
+        points = np.vstack([start_wrist[None], np.asarray(waypoints, dtype=float)])
+        path = _smooth_path(points, minimum_jerk(n + 1)[1:])
+        elbow = swivel_ik(path, *self._lengths(), np.full(n, swivel))
+        upper_dir, lower_dir = elbow, path - elbow
+        upper = segment_rotation(upper_dir, lower_dir)
+        flexion = np.arccos(
+            np.clip(
+                (upper_dir * lower_dir).sum(-1)
+                / (np.linalg.norm(upper_dir, axis=-1) * np.linalg.norm(lower_dir, axis=-1)),
+                -1.0,
+                1.0,
+            )
+        )
+        twist_start = self.joints[4]
+        twist_end = twist_start if twist is None else twist
+        twists = twist_start + minimum_jerk(n + 1)[1:] * (twist_end - twist_start)
+        lower = upper @ rot_y(-flexion) @ rot_x(twists)
+        joints = joints_from_rotations(upper, lower)
+        # Keep the decomposed angles continuous with where the arm was (no 2*pi jumps).
+        joints = np.unwrap(np.vstack([self.joints[None], joints]), axis=0)[1:]
+        self._append(joints, phase, demo)
+
+    def wrist_position(self) -> np.ndarray:
+        """Current wrist position, body frame."""
+        rot = joint_rotations(self.joints)
+        return arm_positions(rot.upper, rot.lower, *self._lengths())[1]
+
+    def build(self) -> ArmMotion:
+        """The motion so far, with postural sway added."""
+        joints = np.concatenate(self._joints)
+        joints = joints + _sway(len(joints), self.rng)
+        rotations = joint_rotations(joints)
+        return ArmMotion(
+            upper=rotations.upper,
+            lower=rotations.lower,
+            phase=np.concatenate(self._phase).astype(np.int64),
+            demo=np.concatenate(self._demo).astype(np.int64),
+        )
+
+    def _lengths(self) -> tuple[float, float]:
+        return self.subject.upper_arm_m, self.subject.lower_arm_m
+
+    def _append(self, joints: np.ndarray, phase: Phase, demo: int) -> None:
+        self._joints.append(joints)
+        self._phase.append(np.full(len(joints), int(phase)))
+        self._demo.append(np.full(len(joints), demo))
+
+
+def _smooth_path(points: np.ndarray, progress: np.ndarray) -> np.ndarray:
+    """Points along a centripetal Catmull-Rom curve through ``points`` at arc-length ``progress``."""
+    if len(points) == 2:
+        return points[0] + progress[:, None] * (points[1] - points[0])
+    padded = np.vstack([2 * points[0] - points[1], points, 2 * points[-1] - points[-2]])
+    dense = []
+    for i in range(1, len(padded) - 2):
+        p0, p1, p2, p3 = padded[i - 1 : i + 3]
+        s = np.linspace(0.0, 1.0, 64, endpoint=False)[:, None]
+        dense.append(
+            0.5
+            * (
+                2 * p1
+                + (-p0 + p2) * s
+                + (2 * p0 - 5 * p1 + 4 * p2 - p3) * s**2
+                + (-p0 + 3 * p1 - 3 * p2 + p3) * s**3
+            )
+        )
+    dense.append(points[-1][None])
+    curve = np.concatenate(dense)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
+    arc /= max(arc[-1], 1e-9)
+    return np.stack([np.interp(progress, arc, curve[:, k]) for k in range(3)], axis=1)
+
+
+def _sway(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Slow postural sway of the joints, about half a degree, smooth in time."""
+    knots = max(int(n / MOTION_RATE_HZ * 2) + 2, 2)  # a new sway target twice a second
+    values = rng.normal(0.0, np.radians(0.4), size=(knots, 5))
+    grid = np.linspace(0, knots - 1, n)
+    return np.stack([np.interp(grid, np.arange(knots), values[:, k]) for k in range(5)], axis=1)
+
+
+# --- Poses and motion generators -------------------------------------------------------------
+
+#: Arm hanging relaxed at the side, thumb forward.
+RELAXED = np.radians([5.0, -85.0, 10.0, 10.0, 10.0])
+
+
+def chest_pose(rng: np.random.Generator) -> np.ndarray:
+    """Watch held in front of the chest, screen up (calibration step 1)."""
+    return np.radians(
+        [rng.normal(-10, 8), rng.normal(-55, 8), rng.normal(45, 10), rng.normal(105, 10), rng.normal(80, 8)]
+    )
+
+
+def forward_pose(rng: np.random.Generator) -> np.ndarray:
+    """Arm stretched forward, screen up (calibration step 2); people aim a few degrees off."""
+    return np.radians(
+        [rng.normal(0, 4), rng.normal(0, 5), rng.normal(0, 5), abs(rng.normal(5, 3)), rng.normal(85, 6)]
+    )
+
+
+def add_calibration(builder: MotionBuilder, rng: np.random.Generator, hold_s: float = 3.0) -> None:
+    """The app's two-step calibration: chest height, then arm forward, ``hold_s`` each."""
+    speed = builder.subject.speed
+    builder.hold(rng.uniform(0.8, 1.5), Phase.IDLE)
+    builder.move_joints(chest_pose(rng), 1.2 / speed, Phase.TRANSITION)
+    builder.hold(hold_s + 0.3, Phase.CALIB_CHEST)
+    builder.move_joints(forward_pose(rng), 1.2 / speed, Phase.TRANSITION)
+    builder.hold(hold_s + 0.3, Phase.CALIB_FORWARD)
+
+
+def random_joint_target(rng: np.random.Generator) -> np.ndarray:
+    """A natural arm pose: broad over the joint ranges, denser where people usually hold their arm."""
+    low, high = JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1]
+    # Beta draws keep poses off the hard limits; the shapes put the mass where arms usually are
+    # (below the shoulder, forearm near horizontal, screen up), tuned so that the simulated gravity
+    # and motion statistics come close to the authors' recordings (watch-protocol.md, last section).
+    shapes = np.array([[2.0, 2.6], [1.2, 3.2], [2.6, 1.4], [1.3, 2.6], [5.0, 1.3]])
+    return low + rng.beta(shapes[:, 0], shapes[:, 1]) * (high - low)
+
+
+def add_random_motion(builder: MotionBuilder, rng: np.random.Generator, seconds: float) -> None:
+    """Natural random arm motion for ``seconds``: moves between natural poses, with short pauses."""
+    elapsed = 0.0
+    while elapsed < seconds:
+        target = random_joint_target(rng)
+        distance = np.linalg.norm(target - builder.joints)
+        duration = float(np.clip(rng.uniform(0.3, 0.7) * distance / builder.subject.speed, 0.3, 2.0))
+        builder.move_joints(target, duration, Phase.RANDOM)
+        elapsed += duration
+        if rng.random() < 0.25:
+            pause = rng.uniform(0.1, 0.8)
+            builder.hold(pause, Phase.RANDOM)
+            elapsed += pause
+
+
+def add_placement(
+    builder: MotionBuilder,
+    rng: np.random.Generator,
+    start_body: np.ndarray,
+    goal_body: np.ndarray,
+    demo: int,
+    forward_body: np.ndarray,
+) -> None:
+    """One demonstration: rest at the start, a lift-and-reach arc to the goal, place, go back.
+
+    The arc lifts the cube, carries it over the shelf board's front edge, and sets it down on the
+    goal from slightly above, the way people place things on shelves. ``forward_body`` is the
+    horizontal direction into the shelf, in the body frame.
+    """
+    speed = builder.subject.speed
+    forward = forward_body / np.linalg.norm(forward_body)
+    lift = rng.uniform(0.06, 0.12)
+    clearance = rng.uniform(0.05, 0.08)
+    approach = rng.uniform(0.10, 0.15)
+    up = np.array([0.0, 0.0, 1.0])
+    waypoints = np.array(
+        [
+            start_body + lift * up + 0.02 * forward,
+            goal_body - approach * forward + clearance * up,
+            goal_body + 0.02 * up,
+            goal_body,
+        ]
+    )
+    length = np.linalg.norm(np.diff(np.vstack([start_body, waypoints]), axis=0), axis=1).sum()
+    builder.hold(rng.uniform(1.5, 2.5), Phase.REST)
+    builder.move_wrist(
+        waypoints,
+        float(np.clip(length / (0.28 * speed), 1.2, 3.5)),
+        Phase.DEMO,
+        demo,
+        swivel=rng.uniform(0.0, 0.5),
+        twist=np.radians(rng.normal(60, 10)),
+    )
+    builder.hold(rng.uniform(0.4, 0.7), Phase.PLACE, demo)
+    back = np.array([goal_body - 0.08 * forward + 0.04 * up, start_body + 0.05 * up, start_body])
+    builder.move_wrist(back, float(np.clip(length / (0.35 * speed), 1.0, 3.0)), Phase.RETURN,
+                       swivel=rng.uniform(0.0, 0.4), twist=np.radians(rng.normal(50, 10)))

@@ -1,0 +1,186 @@
+"""A whole virtual recording session: a subject, their calibration and task, and the watch's datagrams.
+
+This is what the virtual watch streams over UDP and what the pose stage trains on. Because it is
+simulated, it also carries the ground truth for every datagram (:attr:`VirtualSession.truth`), which
+every later stage is measured against.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from watchdemo.demos.placement import DEFAULT_PLACEMENT, Placement
+from watchdemo.pose.rotations import matrix_to_quat
+from watchdemo.pose.sensors import simulate_watch
+from watchdemo.pose.virtual_human import (
+    RELAXED,
+    MotionBuilder,
+    Phase,
+    Subject,
+    add_calibration,
+    add_placement,
+    add_random_motion,
+    sample_subject,
+)
+
+#: Phase codes of ``truth["phase"]``, by name.
+PHASES = {phase.name.lower(): int(phase) for phase in Phase}
+
+
+@dataclasses.dataclass
+class VirtualSession:
+    """Datagram fields of one virtual session, with the truth behind each datagram."""
+
+    fields: np.ndarray  #: (N, 28) float32, protocol order
+    send_time_s: np.ndarray  #: (N,) seconds from the stream's start
+    subject: Subject
+    placement: Placement
+    truth: dict[str, np.ndarray]
+    events: list[dict[str, Any]]
+    goals_world: np.ndarray  #: (G, 3) the goals demonstrated, in order (empty for random motion)
+
+    def save_truth(self, path: str | Path) -> None:
+        """Write the ground truth as ``.npz``: truth arrays, world-frame positions, subject, placement.
+
+        Arrays: everything in :attr:`truth`, plus ``elbow_world``, ``wrist_world``,
+        ``shoulder_world``, ``watch_clock`` (hour, minute, second, nano per datagram, as sent),
+        ``send_time_s``, ``goals_world``; ``meta`` is a JSON string with the subject, the placement,
+        the events and :data:`PHASES`.
+        """
+        meta = {
+            "subject": subject_to_dict(self.subject),
+            "placement": self.placement.to_dict(),
+            "events": self.events,
+            "phases": PHASES,
+        }
+        np.savez_compressed(
+            path,
+            **self.truth,
+            elbow_world=self.placement.body_to_world(self.truth["elbow"]),
+            wrist_world=self.placement.body_to_world(self.truth["wrist"]),
+            shoulder_world=self.placement.body_to_world(self.truth["shoulder"]),
+            watch_clock=self.fields[:, 1:5],
+            send_time_s=self.send_time_s,
+            goals_world=self.goals_world,
+            meta=np.array(json.dumps(meta)),
+        )
+
+
+def subject_to_dict(subject: Subject) -> dict[str, Any]:
+    """JSON-able description of a subject (arrays as lists)."""
+    def plain(value: Any) -> Any:
+        if isinstance(value, np.ndarray):
+            return value.tolist()
+        if dataclasses.is_dataclass(value):
+            return {k: plain(v) for k, v in dataclasses.asdict(value).items()}
+        return value
+
+    return {f.name: plain(getattr(subject, f.name)) for f in dataclasses.fields(subject)}
+
+
+def make_session(
+    task: str = "random",
+    goals_world: np.ndarray | None = None,
+    seconds: float | None = None,
+    placement: Placement = DEFAULT_PLACEMENT,
+    seed: int = 0,
+    calibrate: bool = True,
+    send_calibration: bool = True,
+    start_clock: datetime.datetime | None = None,
+    subject: Subject | None = None,
+) -> VirtualSession:
+    """Simulate one session.
+
+    Args:
+        task: ``"random"`` for natural random arm motion, ``"shelf"`` for reach-and-place
+            demonstrations to ``goals_world`` in order, resting still at the start between them.
+        goals_world: ``(G, 3)`` shelf goals in the env world frame (``task="shelf"``).
+        seconds: length of the random motion (``task="random"``; default 60 s).
+        placement: where the person stands in the env world.
+        seed: seeds the subject (unless given), the motion and the sensor noise.
+        calibrate: start with the app's two-step calibration.
+        send_calibration: whether the datagrams carry the calibration (fields 23..27) after it.
+        start_clock: the watch's wall-clock time at the first datagram (default: now).
+        subject: a specific subject instead of a random one.
+    """
+    rng = np.random.default_rng(seed)
+    subject = subject or sample_subject(rng)
+    builder = MotionBuilder(subject, rng, RELAXED)
+    if calibrate:
+        add_calibration(builder, rng)
+    events_body: list[tuple[int, int, str]] = []
+    if task == "random":
+        add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds))
+        goals = np.zeros((0, 3))
+    elif task == "shelf":
+        goals = _shelf_goals(goals_world)
+        _add_shelf_task(builder, rng, goals, placement)
+    else:
+        raise ValueError(f"unknown task {task!r}: use 'random' or 'shelf'")
+    builder.hold(1.0, Phase.REST if task == "shelf" else Phase.RANDOM)
+    motion = builder.build()
+    stream = simulate_watch(
+        motion, subject, rng, start_clock or datetime.datetime.now(), send_calibration=send_calibration
+    )
+    index = stream.sample_index
+    elbow, wrist = motion.positions(subject)
+    truth = {
+        "t": stream.send_time_s,
+        "shoulder": np.zeros((len(index), 3)),
+        "elbow": elbow[index],
+        "wrist": wrist[index],
+        "upper_arm_quat": matrix_to_quat(motion.upper[index]),
+        "lower_arm_quat": matrix_to_quat(motion.lower[index]),
+        "phase": motion.phase[index],
+        "demo": motion.demo[index],
+    }
+    return VirtualSession(
+        fields=stream.fields,
+        send_time_s=stream.send_time_s,
+        subject=subject,
+        placement=placement,
+        truth=truth,
+        events=_demo_events(truth, goals),
+        goals_world=goals,
+    )
+
+
+def _shelf_goals(goals_world: np.ndarray | None) -> np.ndarray:
+    if goals_world is None:
+        from watchdemo.envs.goals import goal_set
+
+        return goal_set("demo")
+    goals = np.atleast_2d(np.asarray(goals_world, dtype=float))
+    if goals.shape[1] != 3:
+        raise ValueError(f"goals must be (G, 3) world positions, got shape {goals.shape}")
+    return goals
+
+
+def _add_shelf_task(
+    builder: MotionBuilder, rng: np.random.Generator, goals: np.ndarray, placement: Placement
+) -> None:
+    from watchdemo.envs.goals import START_POSITION
+
+    start = placement.world_to_body(START_POSITION)
+    into_shelf = placement.rotation().T @ np.array([1.0, 0.0, 0.0])
+    builder.move_wrist(start[None], 1.5 / builder.subject.speed, Phase.TRANSITION, twist=np.radians(50))
+    for number, goal in enumerate(goals):
+        add_placement(builder, rng, start, placement.world_to_body(goal), number, into_shelf)
+
+
+def _demo_events(truth: dict[str, np.ndarray], goals: np.ndarray) -> list[dict[str, Any]]:
+    """Start and stop markers of each demo: from motion onset to the end of the placing hold."""
+    events = []
+    for number, goal in enumerate(goals):
+        rows = np.flatnonzero(truth["demo"] == number)
+        if len(rows) == 0:
+            continue
+        for kind, row in (("start", rows[0]), ("stop", rows[-1])):
+            events.append({"t": float(truth["t"][row]), "kind": kind, "goal": [float(v) for v in goal]})
+    return events
