@@ -1,0 +1,97 @@
+"""Summarise a session file: how long, how many samples, how regular, what was rejected, calibration."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from watchdemo.demos import protocol
+from watchdemo.demos.session_io import SessionData
+
+#: Receive-time gaps longer than this are listed.
+GAP_THRESHOLD_S = 0.1
+#: Metadata keys shown as they are.
+_METADATA_SHOWN = ("subject", "upper_arm_m", "lower_arm_m", "handedness", "app_version", "started_utc", "ended_utc")
+
+
+def summarize(data: SessionData) -> dict[str, Any]:
+    """A JSON-able summary of a session (what ``watchdemo inspect --json`` prints)."""
+    times_s = (data.receive_time_ns - data.receive_time_ns[0]) / 1e9 if len(data.receive_time_ns) else np.zeros(0)
+    duration_s = float(times_s[-1]) if len(times_s) else 0.0
+    intervals = np.diff(times_s)
+    gap_at = np.flatnonzero(intervals > GAP_THRESHOLD_S)
+    metadata = data.metadata
+    summary: dict[str, Any] = {
+        "path": str(data.path),
+        "complete": data.complete,
+        "duration_s": duration_s,
+        "samples": len(data.fields),
+        "mean_rate_hz": (len(times_s) - 1) / duration_s if duration_s > 0 else 0.0,
+        "gaps": [{"at_s": float(times_s[i]), "length_s": float(intervals[i])} for i in gap_at],
+        "rejected": metadata.get("rejected", {}),
+        "clock_backwards": metadata.get("clock_backwards", 0),
+        "calibration": _calibration(data.fields),
+        "placement": data.placement.to_dict(),
+        "events": len(data.events),
+        "audio_s": len(data.audio) / protocol.AUDIO_SAMPLE_RATE_HZ,
+        "channels": {topic: vars(info) for topic, info in data.channels.items()},
+    }
+    summary.update({key: metadata[key] for key in _METADATA_SHOWN if metadata.get(key) not in (None, "")})
+    return summary
+
+
+def _calibration(fields: np.ndarray) -> dict[str, Any]:
+    """The calibration the watch reported in its last sample."""
+    if not len(fields):
+        return {"calibrated": False}
+    last = protocol.ImuSample._make(fields[-1].tolist())
+    if not protocol.is_calibrated(last):
+        return {"calibrated": False}
+    pressure = fields[:, protocol.IMU_INDEX["pressure"]]
+    return {
+        "calibrated": True,
+        "forward_quaternion_wxyz": [last.fwd_w, last.fwd_x, last.fwd_y, last.fwd_z],
+        "chest_pressure_hpa": last.chest_pressure,
+        "mean_relative_pressure_hpa": float(np.mean(pressure - last.chest_pressure)),
+    }
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """The summary as a few lines of text for people."""
+    rejected = summary["rejected"]
+    total_rejected = sum(rejected.values())
+    reasons = ", ".join(f"{k} {v}" for k, v in rejected.items() if v)
+    gaps = summary["gaps"]
+    lines = [
+        f"{summary['path']}" + ("" if summary["complete"] else "  (cut short: recovered up to the last flushed chunk)"),
+        f"  duration     {summary['duration_s']:.2f} s",
+        f"  samples      {summary['samples']}",
+        f"  mean rate    {summary['mean_rate_hz']:.1f} Hz",
+        f"  gaps >{GAP_THRESHOLD_S * 1000:.0f} ms  {len(gaps)}"
+        + (f" (longest {max(g['length_s'] for g in gaps) * 1000:.0f} ms)" if gaps else ""),
+        f"  rejected     {total_rejected}" + (f" ({reasons})" if reasons else ""),
+        f"  clock back   {summary['clock_backwards']}",
+    ]
+    calibration = summary["calibration"]
+    if calibration["calibrated"]:
+        quaternion = ", ".join(f"{v:.4f}" for v in calibration["forward_quaternion_wxyz"])
+        lines.append(f"  calibration  forward ({quaternion}), chest pressure {calibration['chest_pressure_hpa']:.2f} hPa")
+    else:
+        lines.append("  calibration  none")
+    placement = summary["placement"]
+    lines.append(
+        f"  placement    shoulder {tuple(round(v, 3) for v in placement['shoulder'])} m, "
+        f"facing {np.degrees(placement['facing_rad']):.1f} deg, scale {placement['scale']}, offset {tuple(placement['offset'])}"
+    )
+    for key in _METADATA_SHOWN:
+        if key in summary:
+            lines.append(f"  {key:<12} {summary[key]}")
+    if summary["audio_s"]:
+        lines.append(f"  audio        {summary['audio_s']:.1f} s")
+    lines.append(f"  events       {summary['events']}")
+    lines.append("  channels")
+    for topic, info in summary["channels"].items():
+        schema = f", schema {info['schema']}" if info["schema"] else ""
+        lines.append(f"    {topic:<18} {info['messages']:>8} messages  ({info['encoding']}{schema})")
+    return "\n".join(lines)

@@ -1,0 +1,132 @@
+"""The virtual watch: stream a simulated session over UDP exactly as the real watch app does.
+
+Each row of ``session.fields`` becomes one 112-byte big-endian datagram, sent at
+``session.send_time_s`` (scaled by ``speed``) to the IMU port; optionally a quiet tone goes to the
+audio port in 2048-byte datagrams at 44 kHz, as the app's microphone stream. Unlike the app, the
+sending socket is not bound to port 46000, so a recorder on the same machine can have that port.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import socket
+import threading
+import time
+from typing import Protocol
+
+import numpy as np
+
+from watchdemo.demos import protocol
+from watchdemo.errors import UserError
+
+#: Frequency and amplitude of the tone sent on the audio stream.
+AUDIO_TONE_HZ = 440.0
+AUDIO_TONE_AMPLITUDE = 2000
+
+
+class StreamableSession(Protocol):
+    """What :func:`stream_session` needs of a session (``VirtualSession`` has it)."""
+
+    fields: np.ndarray  # (N, 28) datagram fields in protocol order
+    send_time_s: np.ndarray  # (N,) seconds from the stream start
+
+
+@dataclasses.dataclass(frozen=True)
+class StreamReport:
+    """What :func:`stream_session` did.
+
+    Attributes:
+        sent: IMU datagrams sent.
+        dropped: IMU datagrams withheld to simulate loss.
+        audio_sent: audio datagrams sent.
+        seconds: wall-clock time the stream took.
+        dropped_mask: ``(N,)`` bool, which rows of the session were withheld.
+    """
+
+    sent: int
+    dropped: int
+    audio_sent: int
+    seconds: float
+    dropped_mask: np.ndarray
+
+
+def resolve_udp(host: str, port: int) -> tuple[int, tuple]:
+    """Resolve ``host:port`` to a socket family and address; :class:`UserError` if it cannot be."""
+    try:
+        family, _, _, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
+    except (socket.gaierror, UnicodeError) as error:
+        raise UserError(f"cannot resolve host {host!r}: {error}") from None
+    return family, address
+
+
+def tone(n_samples: int, start_sample: int = 0) -> np.ndarray:
+    """``n_samples`` of the audio tone, continuing from sample ``start_sample``."""
+    t = (start_sample + np.arange(n_samples)) / protocol.AUDIO_SAMPLE_RATE_HZ
+    return np.round(AUDIO_TONE_AMPLITUDE * np.sin(2 * np.pi * AUDIO_TONE_HZ * t)).astype(np.int16)
+
+
+def stream_session(
+    session: StreamableSession,
+    to: tuple[str, int],
+    *,
+    speed: float = 1.0,
+    loss: float = 0.0,
+    seed: int | None = None,
+    audio_to: tuple[str, int] | None = None,
+    progress: bool = False,
+    stop: threading.Event | None = None,
+) -> StreamReport:
+    """Send a session's datagrams in real time (``speed`` times faster) to ``to`` = (host, port).
+
+    Args:
+        session: the datagram fields and their send times.
+        to: destination of the IMU datagrams.
+        speed: play this many times faster than real time.
+        loss: probability that each IMU datagram is withheld (independently).
+        seed: seed of the loss draw.
+        audio_to: destination of a tone on the audio stream, or ``None`` for no audio.
+        progress: show a progress bar on standard error.
+        stop: set it to end the stream early.
+    """
+    if speed <= 0:
+        raise UserError(f"speed must be positive, got {speed}")
+    if not 0.0 <= loss < 1.0:
+        raise UserError(f"loss must be a probability in [0, 1), got {loss}")
+    from tqdm import tqdm
+
+    datagrams = np.asarray(session.fields, dtype=np.float32).astype(protocol.IMU_WIRE_DTYPE)
+    imu_times = np.asarray(session.send_time_s, dtype=float) / speed
+    dropped = np.random.default_rng(seed).random(len(datagrams)) < loss
+    family, imu_address = resolve_udp(*to)
+    audio_times = np.zeros(0)
+    if audio_to is not None:
+        _, audio_address = resolve_udp(*audio_to)
+        period = protocol.AUDIO_SAMPLES_PER_DATAGRAM / protocol.AUDIO_SAMPLE_RATE_HZ / speed
+        audio_times = np.arange(0.0, imu_times[-1] if len(imu_times) else 0.0, period)
+    # One schedule of both streams: indices below len(imu_times) are IMU datagrams, the rest audio.
+    times = np.concatenate([imu_times, audio_times])
+    order = np.argsort(times, kind="stable")
+    is_audio = order >= len(imu_times)
+    sent = audio_sent = 0
+    with socket.socket(family, socket.SOCK_DGRAM) as sock, tqdm(
+        total=len(datagrams), unit="datagram", disable=not progress, mininterval=0.5
+    ) as bar:
+        start = time.perf_counter()
+        for position, index in enumerate(order):
+            if stop is not None and stop.is_set():
+                break
+            delay = start + times[index] - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            if is_audio[position]:
+                audio_index = index - len(imu_times)
+                samples = tone(protocol.AUDIO_SAMPLES_PER_DATAGRAM, audio_index * protocol.AUDIO_SAMPLES_PER_DATAGRAM)
+                sock.sendto(protocol.encode_audio(samples), audio_address)
+                audio_sent += 1
+                continue
+            if not dropped[index]:
+                sock.sendto(datagrams[index].tobytes(), imu_address)
+                sent += 1
+            bar.update(1)
+        seconds = time.perf_counter() - start
+    return StreamReport(sent=sent, dropped=int(dropped.sum()), audio_sent=audio_sent, seconds=seconds, dropped_mask=dropped)
