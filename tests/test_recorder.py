@@ -1,0 +1,253 @@
+"""The recorder over real loopback UDP: what is kept, what is rejected, crashes, CLI errors."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from watchdemo.cli import main
+from watchdemo.demos import protocol
+from watchdemo.demos.placement import Placement
+from watchdemo.demos.recorder import Recorder
+from watchdemo.demos.session_io import read_session
+from watchdemo.errors import UserError
+
+WATCHDEMO = [sys.executable, "-m", "watchdemo.cli"]
+
+
+def sample_rows(n: int, seed: int = 0) -> np.ndarray:
+    """``n`` valid datagram rows with random values and a watch clock that runs forward."""
+    rng = np.random.default_rng(seed)
+    rows = rng.normal(size=(n, 28)).astype(np.float32)
+    rows[:, protocol.IMU_INDEX["dt"]] = rng.uniform(0.004, 0.02, n)
+    quat = rng.normal(size=(n, 4))
+    rows[:, 5:9] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    clock = 10 * 3600 + np.cumsum(rows[:, 0].astype(float))
+    rows[:, 1], rows[:, 2] = clock // 3600, (clock % 3600) // 60
+    rows[:, 3], rows[:, 4] = clock % 60 // 1, (clock % 1) * 1e9
+    return rows
+
+
+class RecorderThread:
+    """A :class:`Recorder` on a free loopback port, running in a thread until stopped."""
+
+    def __init__(self, out: Path, audio: bool = False, **metadata):
+        self.recorder = Recorder(out, metadata, host="127.0.0.1", port=0, audio_port=0 if audio else None)
+        self.stop_event = threading.Event()
+        self.thread = threading.Thread(target=self.recorder.run, kwargs={"stop": self.stop_event})
+        self.thread.start()
+        self.sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+    def send(self, datagram: bytes, audio: bool = False) -> None:
+        self.sender.sendto(datagram, self.recorder.audio_address if audio else self.recorder.imu_address)
+
+    def stop(self):
+        time.sleep(0.2)  # let the last datagrams arrive
+        self.stop_event.set()
+        self.thread.join(timeout=10)
+        self.sender.close()
+        return read_session(self.recorder.path)
+
+
+def test_decoded_samples_equal_what_was_sent(tmp_path):
+    rows = sample_rows(400)
+    placement = Placement(shoulder=(0.1, 0.2, 0.5), facing_rad=0.3)
+    rec = RecorderThread(tmp_path / "s.mcap", subject="ada", upper_arm_m=0.3, placement=placement.to_dict())
+    for row in rows:
+        rec.send(protocol.encode_imu(row))
+    data = rec.stop()
+    np.testing.assert_array_equal(data.fields, rows)
+    assert data.fields.dtype == np.float32 and data.receive_time_ns.dtype == np.int64
+    assert np.all(np.diff(data.receive_time_ns) >= 0)
+    assert data.complete and data.metadata["complete"] is True
+    assert data.metadata["subject"] == "ada" and data.metadata["upper_arm_m"] == 0.3
+    assert data.placement == placement
+    assert data.metadata["accepted"] == 400 and sum(data.metadata["rejected"].values()) == 0
+    assert data.metadata["clock_backwards"] == 0
+    assert data.channels["/watch/imu"].messages == 400 and data.channels["/watch/imu"].schema == "watchdemo.WatchImu"
+
+
+def test_every_malformed_kind_is_rejected_counted_and_kept_out(tmp_path):
+    rows = sample_rows(6, seed=1)
+    good = [protocol.encode_imu(row) for row in rows]
+    def bad(name, value):
+        row = rows[0].copy()
+        row[protocol.IMU_INDEX[name]] = value
+        return protocol.encode_imu(row)
+
+    malformed = {
+        "size": [b"", good[0][:111], good[0] + b"\0", bytes(2048)],
+        "nonfinite": [bad("gyro_y", math.nan), bad("pressure", math.inf), bad("dt", -math.inf)],
+        "quaternion": [bad("rotvec_w", 3.0), protocol.encode_imu(np.zeros(28))],
+        "dt": [bad("dt", -0.5), bad("dt", 1.01)],
+    }
+    rec = RecorderThread(tmp_path / "s.mcap", audio=True)
+    for i, datagram in enumerate(good):
+        rec.send(datagram)
+        for kind in malformed.values():
+            if i < len(kind):
+                rec.send(kind[i])
+    rec.send(bytes(100), audio=True)
+    data = rec.stop()
+    np.testing.assert_array_equal(data.fields, rows)
+    expected = {reason: len(items) for reason, items in malformed.items()}
+    assert data.metadata["rejected"] == {**expected, "audio_size": 1}
+    assert data.metadata["accepted"] == len(rows)
+    assert "/watch/audio_raw" not in data.channels
+
+
+def test_clock_going_backwards_is_flagged_not_dropped(tmp_path):
+    rows = sample_rows(10, seed=2)
+    rows[[4, 7]] = rows[[7, 4]]  # out of order, as UDP may deliver
+    rec = RecorderThread(tmp_path / "s.mcap")
+    for row in rows:
+        rec.send(protocol.encode_imu(row))
+    data = rec.stop()
+    assert len(data.fields) == 10
+    assert data.metadata["clock_backwards"] == 2  # 7 -> 5 and 6 -> 4
+
+
+def test_audio_datagrams_are_kept_verbatim_with_sample_times(tmp_path):
+    tone = (1000 * np.sin(np.arange(3 * 1024) / 10)).astype(np.int16)
+    rec = RecorderThread(tmp_path / "s.mcap", audio=True)
+    for chunk in np.split(tone, 3):
+        rec.send(protocol.encode_audio(chunk), audio=True)
+    data = rec.stop()
+    np.testing.assert_array_equal(data.audio, tone)
+    assert data.audio_time_ns.shape == tone.shape
+    assert np.all(np.diff(data.audio_time_ns[:1024]) > 0)
+    assert data.metadata["audio_datagrams"] == 3
+
+
+def start_cli_recorder(out: Path, port: int, *extra: str) -> subprocess.Popen:
+    """``watchdemo record`` as a process; returns once it is listening."""
+    process = subprocess.Popen(
+        [*WATCHDEMO, "record", "--out", str(out), "--host", "127.0.0.1", "--port", str(port), "--quiet", *extra],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    line = process.stderr.readline()
+    assert "listening on 127.0.0.1:" in line, line + process.stderr.read()
+    return process
+
+
+def send_paced(port: int, rows: np.ndarray, rate_hz: float) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        start = time.perf_counter()
+        for i, row in enumerate(rows):
+            time.sleep(max(0.0, start + i / rate_hz - time.perf_counter()))
+            sock.sendto(protocol.encode_imu(row), ("127.0.0.1", port))
+
+
+def test_sigkill_loses_at_most_the_last_second(tmp_path, free_udp_port):
+    rate_hz = 100.0
+    rows = sample_rows(300, seed=3)
+    out = tmp_path / "killed.mcap"
+    process = start_cli_recorder(out, free_udp_port, "--subject", "kim")
+    rows[:, 0] = 0.01
+    send_paced(free_udp_port, rows, rate_hz)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=10)
+    data = read_session(out)
+    assert not data.complete
+    kept = len(data.fields)
+    assert len(rows) - rate_hz * 1.0 <= kept <= len(rows)
+    np.testing.assert_array_equal(data.fields, rows[:kept])
+    assert data.metadata["subject"] == "kim"  # written at the start
+    assert 0 < data.metadata["accepted"] <= kept  # from the last status message
+    # inspect reads it too, and says it was cut short
+    result = subprocess.run([*WATCHDEMO, "inspect", str(out)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert "cut short" in result.stdout and f"samples      {kept}" in result.stdout
+
+
+def test_sigterm_finalises_the_file(tmp_path, free_udp_port):
+    rows = sample_rows(50, seed=4)
+    out = tmp_path / "s.mcap"
+    process = start_cli_recorder(out, free_udp_port)
+    send_paced(free_udp_port, rows, 500.0)
+    time.sleep(0.3)
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=10) == 0
+    assert "accepted 50" in process.stderr.read()
+    data = read_session(out)
+    assert data.complete and data.metadata["accepted"] == 50
+    np.testing.assert_array_equal(data.fields, rows)
+
+
+def test_duration_stops_the_recorder(tmp_path, free_udp_port):
+    start = time.monotonic()
+    assert main(["record", "--out", str(tmp_path / "s.mcap"), "--port", str(free_udp_port), "--duration", "0.5", "--quiet"]) == 0
+    assert time.monotonic() - start < 5
+    assert read_session(tmp_path / "s.mcap").complete
+
+
+def test_port_in_use_is_one_clear_line(tmp_path, capsys):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        status = main(["record", "--out", str(tmp_path / "s.mcap"), "--host", "127.0.0.1", "--port", str(port)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1 and "already in use" in err and str(port) in err
+    assert not (tmp_path / "s.mcap").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--out", "{tmp}/missing-dir/s.mcap"], "does not exist"),
+        (["--out", "{tmp}/exists.mcap"], "--overwrite"),
+        (["--out", "{tmp}/a-file/s.mcap"], "does not exist"),
+    ],
+)
+def test_bad_output_paths_are_one_clear_line(tmp_path, capsys, free_udp_port, args, message):
+    (tmp_path / "exists.mcap").write_bytes(b"precious")
+    (tmp_path / "a-file").write_text("not a directory")
+    args = [a.format(tmp=tmp_path) for a in args]
+    assert main(["record", *args, "--port", str(free_udp_port)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert (tmp_path / "exists.mcap").read_bytes() == b"precious"
+
+
+def test_recorder_api_refuses_unwritable_path_and_frees_the_port(tmp_path, free_udp_port):
+    with pytest.raises(UserError, match="cannot write"):
+        Recorder(tmp_path / "no" / "s.mcap", host="127.0.0.1", port=free_udp_port)
+    Recorder(tmp_path / "s.mcap", host="127.0.0.1", port=free_udp_port).close()  # port free again
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--port", "http"], ["--port", "70000"], ["--duration", "-1"], ["--shoulder", "1,2"], ["--upper-arm", "3"]],
+)
+def test_bad_options_exit_non_zero_without_traceback(tmp_path, capsys, args):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["record", "--out", str(tmp_path / "s.mcap"), *args])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "error: argument" in err and "Traceback" not in err
+    assert not (tmp_path / "s.mcap").exists()
+
+
+def test_record_cli_writes_subject_and_placement_metadata(tmp_path, free_udp_port):
+    out = tmp_path / "s.mcap"
+    args = ["record", "--out", str(out), "--port", str(free_udp_port), "--duration", "0.3", "--quiet",
+            "--subject", "lee", "--upper-arm", "0.31", "--lower-arm", "0.27", "--handedness", "left",
+            "--shoulder", "0.3,-0.1,0.5", "--facing", "90", "--scale", "1.1", "--offset", "0,0,0.05"]
+    assert main(args) == 0
+    data = read_session(out)
+    assert (data.metadata["subject"], data.metadata["upper_arm_m"], data.metadata["lower_arm_m"]) == ("lee", 0.31, 0.27)
+    assert data.metadata["handedness"] == "left"
+    assert data.placement == Placement(shoulder=(0.3, -0.1, 0.5), facing_rad=math.pi / 2, scale=1.1, offset=(0, 0, 0.05))
+    assert data.metadata["imu_port"] == free_udp_port and os.path.getsize(out) > 0
