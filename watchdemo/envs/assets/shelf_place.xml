@@ -1,0 +1,145 @@
+<!--
+  ShelfPlace: a UR5-class arm with a two-finger gripper holding a cube, a table and a bookcase.
+
+  World frame: robot base at the origin, z up, x towards the shelf, table top at z = 0, metres.
+  The base is turned half a turn about z so that its frame is the DH base frame.
+  Arm link offsets and joint ranges are the UR5's public kinematic parameters (DH: d1 = 0.089159,
+  a2 = -0.425, a3 = -0.39225, d4 = 0.10915, d5 = 0.09465, d6 = 0.0823), laid out as in the UR5's
+  public URDF; masses are the URDF's. Shelf dimensions must match watchdemo/envs/goals.py (a test
+  checks that they do).
+
+  Collision groups (contype / conaffinity bits): shelf 1, table 2, arm 4, cube 8. The shelf
+  collides with the arm and the cube, the table with the cube; nothing else collides, so the arm
+  never fights the cube it holds or itself, and every arm contact is an arm-shelf contact.
+-->
+<mujoco model="shelf_place">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.005" integrator="implicitfast" cone="elliptic"/>
+  <size memory="2M"/>
+
+  <visual>
+    <global offwidth="960" offheight="720"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5"/>
+    <quality shadowsize="2048"/>
+  </visual>
+
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
+             rgb1="0.82 0.82 0.8" rgb2="0.74 0.74 0.72"/>
+    <material name="table" texture="grid" texrepeat="6 6"/>
+    <material name="wood" rgba="0.72 0.55 0.36 1"/>
+    <material name="arm" rgba="0.62 0.7 0.78 1"/>
+    <material name="joint" rgba="0.2 0.25 0.32 1"/>
+    <material name="gripper" rgba="0.25 0.25 0.25 1"/>
+    <material name="cube" rgba="0.15 0.35 0.85 1"/>
+  </asset>
+
+  <default>
+    <default class="shelf">
+      <geom type="box" material="wood" contype="1" conaffinity="12" friction="1 0.005 0.0001"/>
+    </default>
+    <default class="arm">
+      <geom contype="4" conaffinity="0" material="arm"/>
+      <joint armature="0.1" damping="1"/>
+    </default>
+  </default>
+
+  <worldbody>
+    <light name="sun" pos="0.3 -0.6 2.0" dir="0 0.3 -1" directional="true" diffuse="0.6 0.6 0.6"/>
+    <geom name="table" type="box" pos="0.3 0 -0.02" size="0.7 0.7 0.02" material="table"
+          contype="2" conaffinity="8"/>
+    <body name="lookat" pos="0.33 0 0.22"/>
+    <camera name="scene" pos="-0.55 -1.05 0.95" mode="targetbody" target="lookat" fovy="45"/>
+    <camera name="front" pos="1.6 0.0 0.55" mode="targetbody" target="lookat" fovy="40"/>
+
+    <!-- the start area: a marked square on the table below where the held cube begins -->
+    <geom name="start_area" type="box" pos="0.25 0.25 0.0005" size="0.04 0.04 0.0005"
+          rgba="0.95 0.75 0.2 1" contype="0" conaffinity="0"/>
+    <!-- moved to each episode's goal; visual only -->
+    <site name="goal" pos="0.47 0 0.17" type="box" size="0.021 0.021 0.021" rgba="0.1 0.85 0.2 0.35"/>
+
+    <!-- the bookcase: front face x = 0.40, back x = 0.62, y in [-0.25, 0.25] -->
+    <body name="shelf">
+      <geom class="shelf" name="plinth" pos="0.51 0 0.065" size="0.11 0.23 0.065"/>
+      <geom class="shelf" name="board_lower" pos="0.51 0 0.14" size="0.11 0.23 0.01"/>
+      <geom class="shelf" name="board_upper" pos="0.51 0 0.39" size="0.11 0.23 0.01"/>
+      <geom class="shelf" name="top" pos="0.51 0 0.63" size="0.11 0.25 0.01"/>
+      <geom class="shelf" name="wall_right" pos="0.51 -0.24 0.31" size="0.11 0.01 0.31"/>
+      <geom class="shelf" name="wall_left" pos="0.51 0.24 0.31" size="0.11 0.01 0.31"/>
+      <geom class="shelf" name="back" pos="0.61 0 0.385" size="0.01 0.23 0.235"/>
+      <geom class="shelf" name="divider_lower_right" pos="0.565 -0.075 0.265" size="0.035 0.008 0.115"/>
+      <geom class="shelf" name="divider_lower_left" pos="0.565 0.075 0.265" size="0.035 0.008 0.115"/>
+      <geom class="shelf" name="divider_upper_right" pos="0.565 -0.075 0.51" size="0.035 0.008 0.11"/>
+      <geom class="shelf" name="divider_upper_left" pos="0.565 0.075 0.51" size="0.035 0.008 0.11"/>
+    </body>
+
+    <!-- the arm -->
+    <body name="base" childclass="arm" quat="0 0 0 1">
+      <geom name="base" type="cylinder" pos="0 0 0.04" size="0.075 0.04" material="joint" contype="0"/>
+      <body name="shoulder_link" pos="0 0 0.089159" gravcomp="1">
+        <joint name="shoulder_pan" axis="0 0 1" range="-6.2832 6.2832"/>
+        <geom type="cylinder" size="0.06 0.06" mass="3.7" material="joint"/>
+        <body name="upper_arm_link" pos="0 0.13585 0" quat="0.70710678 0 0.70710678 0" gravcomp="1">
+          <joint name="shoulder_lift" axis="0 1 0" range="-6.2832 6.2832"/>
+          <geom type="cylinder" fromto="0 -0.07 0 0 0.07 0" size="0.06" material="joint" mass="0.5"/>
+          <geom type="capsule" fromto="0 0 0.06 0 0 0.38" size="0.05" mass="7.9"/>
+          <body name="forearm_link" pos="0 -0.1197 0.425" gravcomp="1">
+            <joint name="elbow" axis="0 1 0" range="-3.1416 3.1416"/>
+            <geom type="cylinder" fromto="0 -0.06 0 0 0.07 0" size="0.05" material="joint" mass="0.3"/>
+            <geom type="capsule" fromto="0 0 0.05 0 0 0.35" size="0.038" mass="1.975"/>
+            <body name="wrist_1_link" pos="0 0 0.39225" quat="0.70710678 0 0.70710678 0" gravcomp="1">
+              <joint name="wrist_1" axis="0 1 0" range="-6.2832 6.2832"/>
+              <geom type="cylinder" fromto="0 -0.03 0 0 0.06 0" size="0.04" material="joint" mass="1.219"/>
+              <body name="wrist_2_link" pos="0 0.093 0" gravcomp="1">
+                <joint name="wrist_2" axis="0 0 1" range="-6.2832 6.2832"/>
+                <geom type="cylinder" fromto="0 0 -0.04 0 0 0.05" size="0.04" material="joint" mass="1.219"/>
+                <body name="wrist_3_link" pos="0 0 0.09465" gravcomp="1">
+                  <joint name="wrist_3" axis="0 1 0" range="-6.2832 6.2832"/>
+                  <geom type="cylinder" fromto="0 -0.03 0 0 0.07 0" size="0.0375" material="joint" mass="0.1879"/>
+                  <!-- the gripper: its z axis is the tool axis; the tool point is the held cube's centre -->
+                  <body name="gripper" pos="0 0.0823 0" quat="0.70710678 -0.70710678 0 0" gravcomp="1">
+                    <geom name="neck" type="cylinder" fromto="0 0 -0.012 0 0 0.06" size="0.015"
+                          material="gripper" mass="0.1"/>
+                    <geom name="palm" type="box" pos="0 0 0.0825" size="0.015 0.035 0.0225"
+                          material="gripper" mass="0.2"/>
+                    <site name="tool" pos="0 0 0.13" size="0.005" rgba="1 0 0 1"/>
+                    <body name="finger_left" pos="0 0.025 0.125" gravcomp="1">
+                      <joint name="finger_left" type="slide" axis="0 1 0" range="0 0.015" armature="0.01"/>
+                      <geom name="finger_left" type="box" size="0.012 0.005 0.02" material="gripper" mass="0.02"/>
+                    </body>
+                    <body name="finger_right" pos="0 -0.025 0.125" gravcomp="1">
+                      <joint name="finger_right" type="slide" axis="0 -1 0" range="0 0.015" armature="0.01"/>
+                      <geom name="finger_right" type="box" size="0.012 0.005 0.02" material="gripper" mass="0.02"/>
+                    </body>
+                  </body>
+                </body>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+
+    <body name="cube" pos="0.25 0.25 0.08">
+      <freejoint name="cube"/>
+      <geom name="cube" type="box" size="0.02 0.02 0.02" mass="0.05" material="cube"
+            contype="8" conaffinity="0" friction="1 0.005 0.0001"/>
+    </body>
+  </worldbody>
+
+  <equality>
+    <!-- holds the cube centred on the tool point until released -->
+    <weld name="grasp" body1="gripper" body2="cube" relpose="0 0 0.13 1 0 0 0" solref="0.01 1"/>
+  </equality>
+
+  <actuator>
+    <position name="shoulder_pan" joint="shoulder_pan" kp="3000" kv="150"/>
+    <position name="shoulder_lift" joint="shoulder_lift" kp="3000" kv="150"/>
+    <position name="elbow" joint="elbow" kp="1500" kv="80"/>
+    <position name="wrist_1" joint="wrist_1" kp="300" kv="15"/>
+    <position name="wrist_2" joint="wrist_2" kp="300" kv="15"/>
+    <position name="wrist_3" joint="wrist_3" kp="300" kv="15"/>
+    <position name="finger_left" joint="finger_left" kp="50" kv="2"/>
+    <position name="finger_right" joint="finger_right" kp="50" kv="2"/>
+  </actuator>
+</mujoco>
