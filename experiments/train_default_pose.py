@@ -1,0 +1,76 @@
+"""Train the pose model shipped in the package (``watchdemo/pose/default_model.pt``).
+
+    .venv/bin/python experiments/train_default_pose.py [--out PATH] [--subjects N] [--minutes M]
+
+Virtual subjects from the ``train`` seed range (see :mod:`watchdemo.pose.synthetic`), early stopping
+on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion; writes
+``experiments/results/default_pose.json`` with the settings, the training history and the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from watchdemo.pose.evaluation import evaluate
+from watchdemo.pose.inference import PosePredictor
+from watchdemo.pose.models import PoseModelConfig
+from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+from watchdemo.pose.training import TrainingConfig, train_pose_model
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: The shipped model's architecture: small enough for 150 MC samples at >= 100 Hz on two cores.
+MODEL = PoseModelConfig(arch="lstm", target="sixd", window=8, lstm_hidden=64, lstm_layers=2, head_hidden=128, head_layers=2)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=ROOT / "watchdemo" / "pose" / "default_model.pt")
+    parser.add_argument("--subjects", type=int, default=120, help="training subjects")
+    parser.add_argument("--val-subjects", type=int, default=12)
+    parser.add_argument("--eval-subjects", type=int, default=12)
+    parser.add_argument("--minutes", type=float, default=25.0, help="training time budget")
+    parser.add_argument("--rows-per-epoch", type=int, default=200_000)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    spec = SyntheticSpec()
+    train = synthetic_dataset(subject_seeds("train", args.subjects), spec)
+    val = synthetic_dataset(subject_seeds("val", args.val_subjects), spec)
+    training = TrainingConfig(rows_per_epoch=args.rows_per_epoch, max_minutes=args.minutes, batch_size=512)
+    result = train_pose_model(MODEL, train, val, training)
+    metadata = {
+        "trained_by": "experiments/train_default_pose.py",
+        "train_subject_seeds": [0, args.subjects - 1],
+        "train_rows": len(train),
+        "best_epoch": result.best_epoch,
+        "training_seconds": round(result.seconds, 1),
+    }
+    result.model.save(args.out, metadata)
+
+    predictor = PosePredictor.load(args.out)
+    test = synthetic_dataset(subject_seeds("eval", args.eval_subjects, seed=0), SyntheticSpec(shelf_goals=0))
+    started = time.monotonic()
+    report = evaluate(predictor, test, mc_samples=30)
+    summary = {
+        "model": str(args.out.relative_to(ROOT)) if args.out.is_relative_to(ROOT) else str(args.out),
+        "config": vars(MODEL) if hasattr(MODEL, "__dict__") else {},
+        **metadata,
+        "eval": report["overall"],
+        "eval_mc_samples": 30,
+        "eval_seconds": round(time.monotonic() - started, 1),
+        "history": result.history,
+    }
+    out = ROOT / "experiments" / "results" / "default_pose.json"
+    out.write_text(json.dumps(summary, indent=1))
+    print(json.dumps(report["overall"]))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""Accuracy of a pose model against ground truth: wrist, elbow and combined errors in centimetres.
+
+The combined error of a sample is the mean of its wrist and elbow errors (the seed paper's
+definition, Section IV-A). Metrics are reported over all scored rows and per subject.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from watchdemo.pose.dataset import PoseDataset
+from watchdemo.pose.inference import PosePredictor
+
+
+def error_summary(wrist_error_m: np.ndarray, elbow_error_m: np.ndarray) -> dict[str, float]:
+    """Mean, median and RMSE of wrist, elbow and combined errors (cm), and the sample count."""
+    wrist, elbow = 100 * np.asarray(wrist_error_m), 100 * np.asarray(elbow_error_m)
+    combined = (wrist + elbow) / 2
+    summary: dict[str, float] = {}
+    for name, errors in (("wrist", wrist), ("elbow", elbow), ("combined", combined)):
+        summary[f"{name}_mean_cm"] = float(errors.mean())
+        summary[f"{name}_median_cm"] = float(np.median(errors))
+        summary[f"{name}_rmse_cm"] = float(np.sqrt((errors**2).mean()))
+    summary["n_samples"] = int(len(wrist))
+    return summary
+
+
+def dataset_errors(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wrist and elbow errors (metres) of every scored row of ``data``."""
+    rows = np.flatnonzero(data.scored)
+    result = predictor.predict_rows(
+        data.features[:, : predictor.model.config.n_features],
+        data.sequence_start,
+        data.upper_len,
+        data.lower_len,
+        mc_samples=mc_samples,
+        rows=rows,
+    )
+    elbow, wrist = data.positions()
+    wrist_error = np.linalg.norm(result.wrist_mean - wrist[rows], axis=1)
+    elbow_error = np.linalg.norm(result.elbow_mean - elbow[rows], axis=1)
+    return wrist_error, elbow_error
+
+
+def evaluate(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> dict:
+    """Overall and per-subject error summaries, plus the raw errors for plotting."""
+    wrist_error, elbow_error = dataset_errors(predictor, data, mc_samples)
+    subjects = data.subject[data.scored]
+    per_subject = {
+        int(s): error_summary(wrist_error[subjects == s], elbow_error[subjects == s]) for s in np.unique(subjects)
+    }
+    return {
+        "overall": error_summary(wrist_error, elbow_error),
+        "per_subject": per_subject,
+        "wrist_error_m": wrist_error,
+        "elbow_error_m": elbow_error,
+    }
+
+
+def plot_error_histogram(wrist_error_m: np.ndarray, elbow_error_m: np.ndarray, path: str | os.PathLike, title: str = "") -> None:
+    """Histogram of wrist and elbow errors (cm), like the seed paper's Fig. 5, saved to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    wrist, elbow = 100 * np.asarray(wrist_error_m), 100 * np.asarray(elbow_error_m)
+    top = float(np.percentile(np.concatenate([wrist, elbow]), 99.5))
+    bins = np.linspace(0.0, max(top, 1.0), 60)
+    fig, ax = plt.subplots(figsize=(6, 3.5), constrained_layout=True)
+    ax.hist(wrist, bins=bins, alpha=0.6, label=f"wrist (mean {wrist.mean():.2f} cm)")
+    ax.hist(elbow, bins=bins, alpha=0.6, label=f"elbow (mean {elbow.mean():.2f} cm)")
+    ax.set_xlabel("position error [cm]")
+    ax.set_ylabel("predictions")
+    ax.set_title(title or f"pose error on {len(wrist)} held-out predictions")
+    ax.legend()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

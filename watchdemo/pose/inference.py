@@ -1,0 +1,261 @@
+"""Arm pose from watch datagrams with Monte Carlo dropout: offline over a session, or streaming.
+
+:class:`PosePredictor` turns a recording's datagrams ``(N, 28)`` into wrist and elbow positions in
+the body frame, each with a spread (per-axis standard deviation of the MC samples), optionally the
+samples, and a per-datagram *multimodality* flag: the wrist samples form two or more well-separated
+clusters (Section III-D of the seed paper), as they do when the watch cannot tell two arm poses
+apart. :class:`StreamingPredictor` does the same one datagram at a time, for live use; both see
+the same windows, so with ``mc_samples=0`` (dropout off) they agree exactly.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from watchdemo.demos.protocol import IMU_INDEX
+from watchdemo.errors import UserError
+from watchdemo.pose.calibration import Calibration, calibrate, calibration_from_fields
+from watchdemo.pose.features import WATCH_FEATURES, session_features, window_indices
+from watchdemo.pose.models import PoseModel
+from watchdemo.pose.targets import decode_positions
+
+#: Where the shipped default model lives inside the package.
+DEFAULT_MODEL = "default_model.pt"
+#: MC samples per datagram unless told otherwise (offline and streaming).
+DEFAULT_MC_SAMPLES = 150
+#: Wrist clusters count as separate when their centres are this far apart (metres) ...
+MULTIMODAL_MIN_SEPARATION_M = 0.08
+#: ... and this many pooled standard deviations apart (Ashman's D) ...
+MULTIMODAL_MIN_ASHMAN_D = 2.0
+#: ... and the smaller holds at least this share of the samples.
+MULTIMODAL_MIN_SHARE = 0.1
+
+
+@dataclasses.dataclass
+class PoseResult:
+    """Arm pose estimates for ``N`` datagrams, body frame, metres.
+
+    Attributes:
+        wrist_mean, elbow_mean: ``(N, 3)`` mean of the MC samples.
+        wrist_std, elbow_std: ``(N, 3)`` per-axis standard deviation of the samples.
+        multimodal: ``(N,)`` bool, wrist samples in two or more well-separated clusters.
+        wrist_samples, elbow_samples: ``(N, S, 3)`` the samples, when asked for, else None.
+    """
+
+    wrist_mean: np.ndarray
+    elbow_mean: np.ndarray
+    wrist_std: np.ndarray
+    elbow_std: np.ndarray
+    multimodal: np.ndarray
+    wrist_samples: np.ndarray | None = None
+    elbow_samples: np.ndarray | None = None
+
+    @property
+    def wrist_spread(self) -> np.ndarray:
+        """``(N,)`` root-mean-square distance of the wrist samples from their mean, metres."""
+        return np.sqrt((self.wrist_std**2).sum(axis=-1))
+
+    @property
+    def elbow_spread(self) -> np.ndarray:
+        """``(N,)`` root-mean-square distance of the elbow samples from their mean, metres."""
+        return np.sqrt((self.elbow_std**2).sum(axis=-1))
+
+
+class PosePredictor:
+    """A trained pose model with MC-dropout inference (see the module docstring)."""
+
+    def __init__(self, model: PoseModel, metadata: dict | None = None):
+        self.model = model.eval()
+        self.metadata = dict(metadata or {})
+
+    @classmethod
+    def load(cls, path: str | os.PathLike | None = None) -> PosePredictor:
+        """Load a model file, by default the one shipped in the package."""
+        if path is None:
+            path = Path(str(resources.files("watchdemo.pose").joinpath(DEFAULT_MODEL)))
+        path = Path(path)
+        if not path.is_file():
+            raise UserError(f"{path}: no such model file (train one with `watchdemo pose train`)")
+        try:
+            model, metadata = PoseModel.load(path)
+        except (ValueError, RuntimeError, KeyError, TypeError) as error:
+            raise UserError(f"{path}: not a usable pose model ({error})") from None
+        return cls(model, metadata)
+
+    @property
+    def window(self) -> int:
+        return self.model.config.window
+
+    def features(self, fields: np.ndarray, upper_arm_m: float, lower_arm_m: float, calibration: Calibration) -> np.ndarray:
+        """Feature rows of datagrams, as this model takes them."""
+        with_lengths = self.model.config.with_arm_lengths
+        return session_features(fields, calibration, upper_arm_m, lower_arm_m, with_lengths)
+
+    def predict_session(
+        self,
+        fields: np.ndarray,
+        upper_arm_m: float,
+        lower_arm_m: float,
+        mc_samples: int = DEFAULT_MC_SAMPLES,
+        calibration: Calibration | None = None,
+        return_samples: bool = False,
+        batch_size: int = 4096,
+    ) -> PoseResult:
+        """Arm pose at every datagram of a recording ``(N, 28)``, batched over all its windows.
+
+        The calibration is the watch's own (fields 23..27) or estimated from the recording unless
+        given. ``mc_samples = 0`` switches dropout off (one deterministic pass, zero spread).
+        """
+        fields = np.asarray(fields, dtype=np.float32)
+        if fields.ndim != 2 or fields.shape[1] != len(IMU_INDEX) or len(fields) == 0:
+            raise UserError(f"expected datagram fields of shape (N, {len(IMU_INDEX)}), got {fields.shape}")
+        calibration = calibration or calibrate(fields)
+        features = self.features(fields, upper_arm_m, lower_arm_m, calibration)
+        starts = np.zeros(len(features), dtype=np.int64)
+        return self.predict_rows(features, starts, upper_arm_m, lower_arm_m, mc_samples, return_samples, batch_size)
+
+    def predict_rows(
+        self,
+        features: np.ndarray,
+        sequence_start: np.ndarray,
+        upper_arm_m,
+        lower_arm_m,
+        mc_samples: int = DEFAULT_MC_SAMPLES,
+        return_samples: bool = False,
+        batch_size: int = 4096,
+        rows: np.ndarray | None = None,
+    ) -> PoseResult:
+        """Arm pose at ``rows`` (default: all) of feature rows that may span several recordings.
+
+        ``upper_arm_m`` and ``lower_arm_m`` are scalars or one value per feature row.
+        """
+        rows = np.arange(len(features)) if rows is None else np.asarray(rows)
+        upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
+        lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
+        tensor = torch.from_numpy(np.ascontiguousarray(features, dtype=np.float32))
+        parts = []
+        chunk = max(batch_size // max(mc_samples, 1), 1)
+        for first in range(0, len(rows), chunk):
+            ends = rows[first : first + chunk]
+            windows = tensor[torch.from_numpy(window_indices(ends, sequence_start, self.window))]
+            parts.append(self._summarise(windows, upper[ends], lower[ends], mc_samples, return_samples))
+        return _concatenate(parts)
+
+    def _summarise(self, windows, upper_len, lower_len, mc_samples, return_samples) -> PoseResult:
+        values = self.model.sample(windows, mc_samples).numpy()  # (S, B, size)
+        elbow, wrist = decode_positions(self.model.config.target, values, upper_len[None], lower_len[None])
+        elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
+        return PoseResult(
+            wrist_mean=wrist.mean(axis=1),
+            elbow_mean=elbow.mean(axis=1),
+            wrist_std=wrist.std(axis=1),
+            elbow_std=elbow.std(axis=1),
+            multimodal=multimodal(wrist),
+            wrist_samples=wrist.astype(np.float32) if return_samples else None,
+            elbow_samples=elbow.astype(np.float32) if return_samples else None,
+        )
+
+    def stream(
+        self,
+        upper_arm_m: float,
+        lower_arm_m: float,
+        mc_samples: int = DEFAULT_MC_SAMPLES,
+        calibration: Calibration | None = None,
+    ) -> StreamingPredictor:
+        """A predictor fed one datagram at a time (see :class:`StreamingPredictor`)."""
+        return StreamingPredictor(self, upper_arm_m, lower_arm_m, mc_samples, calibration)
+
+
+class StreamingPredictor:
+    """Live arm pose: :meth:`push` one datagram, get the pose at that datagram.
+
+    It keeps the last ``window`` feature rows. Without a given calibration it uses the one in the
+    datagrams as soon as they carry one (before that, heading 0 and relative pressure 0).
+    """
+
+    def __init__(
+        self,
+        predictor: PosePredictor,
+        upper_arm_m: float,
+        lower_arm_m: float,
+        mc_samples: int = DEFAULT_MC_SAMPLES,
+        calibration: Calibration | None = None,
+    ):
+        self.predictor = predictor
+        self.upper_arm_m = float(upper_arm_m)
+        self.lower_arm_m = float(lower_arm_m)
+        self.mc_samples = mc_samples
+        self.calibration = calibration
+        self._rows: collections.deque[np.ndarray] = collections.deque(maxlen=predictor.window)
+        self._lengths = (np.array([self.upper_arm_m]), np.array([self.lower_arm_m]))
+
+    def push(self, fields: np.ndarray, return_samples: bool = False) -> PoseResult:
+        """Pose at this datagram ``(28,)``: a :class:`PoseResult` with ``N = 1``."""
+        fields = np.asarray(fields, dtype=np.float32).reshape(1, -1)
+        calibration = self.calibration or calibration_from_fields(fields) or _UNCALIBRATED
+        row = self.predictor.features(fields, self.upper_arm_m, self.lower_arm_m, calibration)[0]
+        if calibration is _UNCALIBRATED:
+            row[_REL_PRESSURE] = 0.0  # no chest reference yet
+        if not self._rows:
+            self._rows.extend([row] * self._rows.maxlen)
+        else:
+            self._rows.append(row)
+        windows = torch.from_numpy(np.stack(self._rows))[None]
+        upper, lower = self._lengths
+        return self.predictor._summarise(windows, upper, lower, self.mc_samples, return_samples)
+
+
+_UNCALIBRATED = Calibration(heading_rad=0.0, chest_pressure_hpa=0.0, source="none")
+_REL_PRESSURE = WATCH_FEATURES.index("rel_pressure")
+
+
+def multimodal(samples: np.ndarray) -> np.ndarray:
+    """Whether point samples ``(B, S, 3)`` form two or more well-separated clusters, ``(B,)`` bool.
+
+    The samples are projected on their principal axis and split in two where the split explains
+    the most variance (exact 2-means in 1-D). The split counts when the two groups' centres are at
+    least :data:`MULTIMODAL_MIN_SEPARATION_M` apart, separated by Ashman's D of at least
+    :data:`MULTIMODAL_MIN_ASHMAN_D`, and the smaller group holds :data:`MULTIMODAL_MIN_SHARE`.
+    """
+    samples = np.asarray(samples, dtype=np.float64)
+    batch, count, _ = samples.shape
+    if count < 4:
+        return np.zeros(batch, dtype=bool)
+    centred = samples - samples.mean(axis=1, keepdims=True)
+    _, vectors = np.linalg.eigh(np.einsum("bsi,bsj->bij", centred, centred))
+    projected = np.sort(np.einsum("bsi,bi->bs", centred, vectors[:, :, -1]), axis=1)
+    sizes = np.arange(1, count)
+    prefix = np.cumsum(projected, axis=1)[:, :-1]
+    left_mean = prefix / sizes
+    right_mean = (projected.sum(axis=1, keepdims=True) - prefix) / (count - sizes)
+    between = sizes * (count - sizes) * (left_mean - right_mean) ** 2
+    split = np.argmax(between, axis=1)
+    left = np.arange(count)[None] <= split[:, None]
+    pick = np.arange(batch)
+    gap = np.abs(left_mean[pick, split] - right_mean[pick, split])
+    left_var = _masked_var(projected, left)
+    right_var = _masked_var(projected, ~left)
+    ashman = np.sqrt(2.0) * gap / np.sqrt(left_var + right_var + 1e-12)
+    share = np.minimum(split + 1, count - split - 1) / count
+    return (gap >= MULTIMODAL_MIN_SEPARATION_M) & (ashman >= MULTIMODAL_MIN_ASHMAN_D) & (share >= MULTIMODAL_MIN_SHARE)
+
+
+def _masked_var(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    count = mask.sum(axis=1)
+    mean = np.where(mask, values, 0.0).sum(axis=1) / np.maximum(count, 1)
+    return np.where(mask, (values - mean[:, None]) ** 2, 0.0).sum(axis=1) / np.maximum(count, 1)
+
+
+def _concatenate(parts: list[PoseResult]) -> PoseResult:
+    def join(name):
+        values = [getattr(p, name) for p in parts]
+        return None if values[0] is None else np.concatenate(values)
+
+    return PoseResult(**{f.name: join(f.name) for f in dataclasses.fields(PoseResult)})

@@ -1,0 +1,160 @@
+"""Arm-pose networks: the LSTM over windows of datagrams and the paper's feed-forward baseline.
+
+Both are a deterministic *trunk* followed by a stochastic *head*:
+
+- ``lstm``: the trunk is a stack of LSTM layers over a window of consecutive feature rows (the time
+  deltas are the ``dt`` feature of each row); its last hidden state feeds the head.
+- ``ff``: the trunk is the current row's features alone; the head is the paper's five dense layers.
+
+The head is dense SELU layers, each followed by dropout, then a linear output layer. Dropout lives
+only in the head: Monte Carlo dropout then needs the trunk once per window and only repeats the
+head, which is what makes 150 samples per datagram cheap enough for streaming (DESIGN choice,
+measured by ``experiments/bench_pose.py``). The samples are exactly those of a full network run
+``mc_samples`` times with dropout on, because the trunk has nothing random in it.
+
+Inputs and targets are standardised inside the model with statistics stored in its buffers, so a
+saved model is self-contained: raw features in, raw target values out. Files hold only tensors and
+plain values and are read with ``torch.load(weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any
+
+import torch
+from torch import nn
+
+from watchdemo.pose.targets import TARGET_SIZES, check_target
+
+FILE_FORMAT = "watchdemo-pose-model-1"
+
+
+@dataclasses.dataclass(frozen=True)
+class PoseModelConfig:
+    """Architecture of a pose network.
+
+    Attributes:
+        arch: ``"lstm"`` or ``"ff"``.
+        target: one of :data:`watchdemo.pose.targets.TARGETS`.
+        with_arm_lengths: whether the arm lengths are inputs (22 features) or not (20).
+        window: rows per window (the LSTM's sequence length; 1 for ``ff``).
+        lstm_hidden, lstm_layers: LSTM trunk size.
+        head_hidden, head_layers: dense SELU layers of the head.
+        dropout: dropout probability after every head layer (also used for MC dropout).
+    """
+
+    arch: str = "lstm"
+    target: str = "sixd"
+    with_arm_lengths: bool = True
+    window: int = 8
+    lstm_hidden: int = 64
+    lstm_layers: int = 2
+    head_hidden: int = 128
+    head_layers: int = 2
+    dropout: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.arch not in ("lstm", "ff"):
+            raise ValueError(f"unknown architecture {self.arch!r}; choose lstm or ff")
+        check_target(self.target)
+
+    @property
+    def n_features(self) -> int:
+        return 22 if self.with_arm_lengths else 20
+
+    @classmethod
+    def paper_ff(cls, target: str = "sixd") -> PoseModelConfig:
+        """The seed paper's feed-forward baseline: five SELU layers of 128 on one datagram."""
+        return cls(arch="ff", target=target, window=1, head_hidden=128, head_layers=5)
+
+
+class PoseModel(nn.Module):
+    """A pose network with its standardisation statistics (see the module docstring)."""
+
+    def __init__(
+        self,
+        config: PoseModelConfig,
+        feature_mean: torch.Tensor,
+        feature_std: torch.Tensor,
+        target_mean: torch.Tensor,
+        target_std: torch.Tensor,
+    ):
+        super().__init__()
+        self.config = config
+        self.register_buffer("feature_mean", torch.as_tensor(feature_mean, dtype=torch.float32))
+        self.register_buffer("feature_std", torch.as_tensor(feature_std, dtype=torch.float32))
+        self.register_buffer("target_mean", torch.as_tensor(target_mean, dtype=torch.float32))
+        self.register_buffer("target_std", torch.as_tensor(target_std, dtype=torch.float32))
+        if config.arch == "lstm":
+            self.lstm = nn.LSTM(config.n_features, config.lstm_hidden, config.lstm_layers, batch_first=True)
+            width = config.lstm_hidden
+        else:
+            self.lstm = None
+            width = config.n_features
+        layers: list[nn.Module] = []
+        for _ in range(config.head_layers):
+            layers += [nn.Linear(width, config.head_hidden), nn.SELU(), nn.Dropout(config.dropout)]
+            width = config.head_hidden
+        layers.append(nn.Linear(width, TARGET_SIZES[config.target]))
+        self.head = nn.Sequential(*layers)
+
+    def trunk(self, windows: torch.Tensor) -> torch.Tensor:
+        """Deterministic features ``(B, width)`` of raw feature windows ``(B, window, F)``."""
+        x = (windows - self.feature_mean) / self.feature_std
+        if self.lstm is None:
+            return x[:, -1]
+        output, _ = self.lstm(x)
+        return output[:, -1]
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        """Standardised target values ``(B, size)``; dropout follows the module's train/eval mode."""
+        return self.head(self.trunk(windows))
+
+    def unstandardize(self, values: torch.Tensor) -> torch.Tensor:
+        """Raw target values from standardised ones."""
+        return values * self.target_std + self.target_mean
+
+    @torch.no_grad()
+    def sample(self, windows: torch.Tensor, mc_samples: int) -> torch.Tensor:
+        """Raw target values ``(S, B, size)``: ``S = mc_samples`` MC-dropout passes in one batch.
+
+        ``mc_samples = 0`` gives one deterministic pass (dropout off), shaped ``(1, B, size)``.
+        """
+        self.eval()
+        features = self.trunk(windows)
+        if mc_samples <= 0:
+            return self.unstandardize(self.head(features))[None]
+        self.head.train()
+        try:
+            repeated = features.repeat(mc_samples, 1)
+            values = self.head(repeated).reshape(mc_samples, len(features), -1)
+        finally:
+            self.head.eval()
+        return self.unstandardize(values)
+
+    def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
+        """Write config, weights, statistics and ``metadata`` (plain JSON-able values)."""
+        torch.save(
+            {
+                "format": FILE_FORMAT,
+                "config": dataclasses.asdict(self.config),
+                "state_dict": self.state_dict(),
+                "metadata": dict(metadata or {}),
+            },
+            path,
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> tuple[PoseModel, dict[str, Any]]:
+        """Read a file written by :meth:`save` (safely: tensors and plain values only)."""
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(payload, dict) or payload.get("format") != FILE_FORMAT:
+            raise ValueError(f"{path}: not a watchdemo pose model file")
+        config = PoseModelConfig(**payload["config"])
+        state = payload["state_dict"]
+        model = cls(config, state["feature_mean"], state["feature_std"], state["target_mean"], state["target_std"])
+        model.load_state_dict(state)
+        model.eval()
+        return model, payload["metadata"]

@@ -1,0 +1,111 @@
+"""Pose training and test data from many virtual subjects, with subjects as the unit of splitting.
+
+Every virtual subject (arm lengths, watch mounting, sensor noise and bias, pressure on the day,
+heading: all drawn by :func:`watchdemo.pose.virtual_human.sample_subject`) is identified by one
+integer *subject seed*. The three splits draw from disjoint seed ranges, so no held-out subject,
+nor any of its motion or noise, is ever seen in training:
+
+- ``train``: subject seeds ``0 .. 99_999``,
+- ``val`` (early stopping): ``100_000 .. 199_999``,
+- ``eval``: ``1_000_000 + 10_000 * seed + i`` for ``watchdemo pose eval --seed SEED``.
+
+Each subject makes a calibrated recording of natural random arm motion over the whole reachable
+space and, optionally, one of reach-and-place demonstrations to shelf goals from a slightly varied
+standing place. Subject seed ``s`` simulates its recordings with seeds ``2 s`` and ``2 s + 1``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from watchdemo.demos.placement import DEFAULT_PLACEMENT, Placement
+from watchdemo.pose.calibration import calibrate
+from watchdemo.pose.dataset import PoseDataset
+from watchdemo.pose.features import session_features
+from watchdemo.pose.rotations import quat_to_matrix
+from watchdemo.pose.virtual_session import PHASES, VirtualSession, make_session
+
+SPLIT_SEED_BASES = {"train": 0, "val": 100_000, "eval": 1_000_000}
+#: Subjects per split range, and per eval seed.
+SPLIT_SIZE = 100_000
+EVAL_SEED_STRIDE = 10_000
+#: Phases scored in evaluation: natural motion and the demonstrations themselves.
+SCORED_PHASES = (PHASES["random"], PHASES["demo"], PHASES["place"], PHASES["return"])
+
+
+@dataclasses.dataclass(frozen=True)
+class SyntheticSpec:
+    """What each virtual subject records.
+
+    Attributes:
+        random_seconds: length of the natural random motion.
+        shelf_goals: reach-and-place demonstrations (0 for none).
+    """
+
+    random_seconds: float = 90.0
+    shelf_goals: int = 3
+
+
+def subject_seeds(split: str, count: int, seed: int = 0) -> np.ndarray:
+    """Subject seeds of a split (see the module docstring); ``seed`` picks an eval draw."""
+    if split not in SPLIT_SEED_BASES:
+        raise ValueError(f"unknown split {split!r}; choose train, val or eval")
+    limit = EVAL_SEED_STRIDE if split == "eval" else SPLIT_SIZE
+    if count > limit:
+        raise ValueError(f"at most {limit} subjects per {split} draw")
+    base = SPLIT_SEED_BASES[split] + (EVAL_SEED_STRIDE * seed if split == "eval" else 0)
+    return base + np.arange(count)
+
+
+def subject_sessions(subject_seed: int, spec: SyntheticSpec) -> list[VirtualSession]:
+    """The recordings of one virtual subject."""
+    sessions = [make_session(task="random", seconds=spec.random_seconds, seed=2 * subject_seed)]
+    if spec.shelf_goals > 0:
+        from watchdemo.envs.goals import goal_set
+
+        rng = np.random.default_rng(2 * subject_seed + 1)
+        placement = Placement(
+            shoulder=tuple(np.add(DEFAULT_PLACEMENT.shoulder, rng.normal(0.0, [0.04, 0.04, 0.03]))),
+            facing_rad=float(rng.normal(0.0, np.radians(8.0))),
+        )
+        goals = goal_set(f"uniform:{spec.shelf_goals}", seed=2 * subject_seed + 1)
+        sessions.append(
+            make_session(
+                task="shelf",
+                goals_world=goals,
+                placement=placement,
+                seed=2 * subject_seed + 1,
+                subject=sessions[0].subject,
+            )
+        )
+    return sessions
+
+
+def session_dataset(session: VirtualSession, subject_id: int) -> PoseDataset:
+    """One virtual recording as a :class:`PoseDataset`, calibrated as a real one would be.
+
+    Rows of :data:`SCORED_PHASES` are marked ``scored``: evaluation skips the idle start and the
+    calibration holds, which are easy and would flatter the figures.
+    """
+    subject = session.subject
+    features = session_features(session.fields, calibrate(session.fields), subject.upper_arm_m, subject.lower_arm_m)
+    return PoseDataset.from_recording(
+        features,
+        quat_to_matrix(session.truth["upper_arm_quat"]),
+        quat_to_matrix(session.truth["lower_arm_quat"]),
+        subject.upper_arm_m,
+        subject.lower_arm_m,
+        subject_id,
+        scored=np.isin(session.truth["phase"], SCORED_PHASES),
+    )
+
+
+def synthetic_dataset(seeds: np.ndarray, spec: SyntheticSpec = SyntheticSpec(), progress: bool = True) -> PoseDataset:
+    """Every recording of the subjects ``seeds``, concatenated (subject id = subject seed)."""
+    parts = []
+    for seed in tqdm(np.asarray(seeds).tolist(), desc="virtual subjects", disable=not progress):
+        parts.extend(session_dataset(s, seed) for s in subject_sessions(seed, spec))
+    return PoseDataset.concatenate(parts)
