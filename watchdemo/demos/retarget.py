@@ -1,0 +1,162 @@
+"""From a demo's wrist path in the body frame to a tool-point path in the env, at the env's rate.
+
+Steps, each one plain and stated in the demo's record (nothing is corrected silently):
+
+1. Place: body frame to env world with the session's :class:`~watchdemo.demos.placement.Placement`
+   (shoulder position and facing; its scale and offset where the session states them).
+2. Smooth: resample onto a regular grid of the watch's clock and low-pass it forwards and
+   backwards (zero phase: no lag, no overshoot at the ends).
+3. Goal: from the markers, or where the wrist came to rest, snapped onto the shelf board it rests
+   on (board top plus half the cube) and kept inside the shelf's walls.
+4. Anchor: the robot starts every episode with the cube at the env's start position and must end
+   at the goal, so the path's two ends are moved there, the offsets blended in smoothly over the
+   demo (minimum-jerk weights); the size of both corrections is recorded.
+5. Time: resample to the env's control period; a demo longer than the episode allows is played
+   faster (the factor is recorded), so that every demo fits the fixed horizon.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+
+from watchdemo.demos.placement import Placement
+from watchdemo.envs.goals import (
+    BOARD_TOPS,
+    CUBE_HALF,
+    PANEL_THICKNESS,
+    SHELF_BACK_X,
+    SHELF_FRONT_X,
+    SHELF_HALF_WIDTH,
+)
+
+#: Grid on which paths are smoothed, Hz.
+SMOOTH_RATE_HZ = 100.0
+#: Cut-off of the zero-phase low-pass, Hz (people's reaching motion lies well below it).
+SMOOTH_CUTOFF_HZ = 3.0
+#: A rest counts as on a board when it is this close to the board's goal height ...
+BOARD_TOLERANCE_M = 0.10
+#: ... and no further than this in front of the shelf.
+FRONT_TOLERANCE_M = 0.08
+#: The last part of a demo averaged for where the wrist came to rest.
+REST_AVERAGE_S = 0.1
+
+
+@dataclasses.dataclass(frozen=True)
+class RetargetedPath:
+    """A demo's tool-point path in the env world frame, ready to be replayed.
+
+    Attributes:
+        path: ``(T + 1, 3)`` tool-point positions at the env's control period, start to goal
+            (``T`` control steps of motion; the episode's remaining steps hold still).
+        goal: ``(3,)`` the demo's goal on its board.
+        wrist_world: ``(K, 3)`` the smoothed, placed wrist path at the demo's own datagrams,
+            before anchoring (what the pose model saw, in the env world).
+        start_correction_m, goal_correction_m: how far the path's start and end were moved.
+        time_scale: how many times faster than demonstrated the path is played (1: as shown).
+    """
+
+    path: np.ndarray
+    goal: np.ndarray
+    wrist_world: np.ndarray
+    start_correction_m: float
+    goal_correction_m: float
+    time_scale: float
+
+
+def snap_goal(point_world: np.ndarray) -> np.ndarray | None:
+    """The goal on the shelf board a resting wrist is on, or None if it is on no board.
+
+    The height becomes the board's top plus half the cube; x and y are kept, moved inside the
+    shelf's walls where they lie beyond them.
+    """
+    x, y, z = np.asarray(point_world, dtype=float)
+    heights = np.asarray(BOARD_TOPS) + CUBE_HALF
+    board = int(np.argmin(np.abs(heights - z)))
+    inside = SHELF_HALF_WIDTH - PANEL_THICKNESS - CUBE_HALF
+    on_shelf = SHELF_FRONT_X - FRONT_TOLERANCE_M <= x <= SHELF_BACK_X and abs(y) <= SHELF_HALF_WIDTH
+    if abs(heights[board] - z) > BOARD_TOLERANCE_M or not on_shelf:
+        return None
+    return np.array(
+        [
+            np.clip(x, SHELF_FRONT_X + CUBE_HALF, SHELF_BACK_X - PANEL_THICKNESS - CUBE_HALF),
+            np.clip(y, -inside, inside),
+            heights[board],
+        ]
+    )
+
+
+def smooth_path(times_s: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points ``(K, 3)`` at irregular ``times_s`` on a regular grid, low-passed with zero phase.
+
+    Returns the grid's times (from 0) and the smoothed points.
+    """
+    times = np.asarray(times_s, dtype=float) - float(times_s[0])
+    grid = np.arange(0.0, times[-1] + 0.5 / SMOOTH_RATE_HZ, 1.0 / SMOOTH_RATE_HZ)
+    regular = np.stack([np.interp(grid, times, points[:, k]) for k in range(3)], axis=1)
+    sos = butter(2, SMOOTH_CUTOFF_HZ, fs=SMOOTH_RATE_HZ, output="sos")
+    if len(grid) <= 3 * (2 * len(sos) + 1):
+        return grid, regular
+    return grid, sosfiltfilt(sos, regular, axis=0, padtype="constant")
+
+
+def resample(times_s: np.ndarray, points: np.ndarray, period_s: float, max_steps: int) -> tuple[np.ndarray, float]:
+    """Points at ``period_s`` from the first to the last, ``(T + 1, 3)`` with ``T <= max_steps``.
+
+    Returns the points and the speed-up that made the path fit (1.0 when it fitted as it was).
+    """
+    duration = float(times_s[-1] - times_s[0])
+    steps = max(int(round(duration / period_s)), 1)
+    scale = 1.0
+    if steps > max_steps:
+        scale, steps = steps / max_steps, max_steps
+    grid = np.linspace(times_s[0], times_s[-1], steps + 1)
+    return np.stack([np.interp(grid, times_s, points[:, k]) for k in range(3)], axis=1), scale
+
+
+def anchor(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """``path`` with its first point moved to ``start`` and its last to ``goal``, blended smoothly."""
+    s = np.linspace(0.0, 1.0, len(path))[:, None]
+    weight = 10 * s**3 - 15 * s**4 + 6 * s**5  # minimum jerk: no kinks where the blend begins or ends
+    return path + (1.0 - weight) * (start - path[0]) + weight * (goal - path[-1])
+
+
+def retarget(
+    times_s: np.ndarray,
+    wrist_body: np.ndarray,
+    placement: Placement,
+    start_world: np.ndarray,
+    period_s: float,
+    max_steps: int,
+    goal: np.ndarray | None = None,
+) -> RetargetedPath | None:
+    """Retarget one demo (see the module docstring); None if it does not end on a shelf board.
+
+    Args:
+        times_s: ``(K,)`` watch times of the demo's datagrams.
+        wrist_body: ``(K, 3)`` wrist positions, body frame (the pose model's mean).
+        placement: where the person stood.
+        start_world: where the env's episodes start the tool point.
+        period_s: the env's control period.
+        max_steps: the most control steps of motion the episode has room for.
+        goal: the demo's goal when the markers state it; found from the rest otherwise.
+    """
+    world = placement.body_to_world(wrist_body)
+    grid, smooth = smooth_path(times_s, world)
+    if goal is None:
+        goal = snap_goal(smooth[grid >= grid[-1] - REST_AVERAGE_S].mean(axis=0))
+        if goal is None:
+            return None
+    goal = np.asarray(goal, dtype=float)
+    path, scale = resample(grid, smooth, period_s, max_steps)
+    wrist_world = np.stack([np.interp(times_s - times_s[0], grid, smooth[:, k]) for k in range(3)], axis=1)
+    return RetargetedPath(
+        path=anchor(path, np.asarray(start_world, dtype=float), goal),
+        goal=goal,
+        wrist_world=wrist_world,
+        start_correction_m=float(np.linalg.norm(start_world - path[0])),
+        goal_correction_m=float(np.linalg.norm(goal - path[-1])),
+        time_scale=scale,
+    )

@@ -1,0 +1,225 @@
+"""Find the demonstrations in a recorded session: from its ``/demo/events`` markers or its motion.
+
+A demonstration runs from the onset of motion out of a rest at the start position until the wrist
+comes to rest at a goal on the shelf. Sessions with ``start``/``stop`` markers are cut at the
+markers (a ``discard`` drops the demo it follows). Without markers the motion itself is read: the
+person holds still between placements, so the session is split into *still holds* (low angular
+speed and linear acceleration over a short window) and the movements between them. The holds that
+recur at one place are the start position; a demo is an excursion from it, ending at its first
+hold on a shelf board. The calibration holds, mid-way pauses and idle time are not demos.
+
+All times are the watch's own clock (fields ``hour``..``nano``), which survives network loss and
+a recorder on a busy host; :func:`watch_time_s` turns them into seconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from watchdemo.demos.placement import Placement
+from watchdemo.demos.protocol import IMU_INDEX
+from watchdemo.demos.retarget import snap_goal
+
+_GYRO = slice(IMU_INDEX["gyro_x"], IMU_INDEX["gyro_z"] + 1)
+_LACC = slice(IMU_INDEX["lacc_x"], IMU_INDEX["lacc_z"] + 1)
+_CLOCK = slice(IMU_INDEX["hour"], IMU_INDEX["nano"] + 1)
+
+#: Window over which angular speed and linear acceleration are averaged to judge stillness.
+STILL_WINDOW_S = 0.2
+#: Below these (window means) the watch counts as still.
+STILL_GYRO_RAD_S = 0.25
+STILL_LACC_M_S2 = 0.6
+#: Shortest still hold that counts as a rest (people hold a placed cube for about half a second).
+MIN_HOLD_S = 0.25
+#: Holds whose wrist positions lie within this distance of each other are at the same place.
+SAME_PLACE_M = 0.10
+#: A demo is extended this far into the holds around it, so it starts and ends at rest.
+MARGIN_S = 0.1
+#: Demos shorter than this are rejected as accidental twitches.
+MIN_DEMO_S = 0.5
+#: Watch-clock gaps up to this long are interpolated over; longer ones split the session.
+MAX_GAP_S = 0.25
+
+
+@dataclasses.dataclass(frozen=True)
+class Segment:
+    """One demonstration's rows in a session.
+
+    Attributes:
+        start, stop: the row range ``[start, stop)`` in the session's (time-ordered) rows.
+        goal: the goal in the env world frame from the markers, else None (found from the rest).
+        source: ``"events"`` or ``"motion"``: how the segment was found.
+    """
+
+    start: int
+    stop: int
+    goal: np.ndarray | None
+    source: str
+
+
+@dataclasses.dataclass
+class Segmentation:
+    """The demos found in a session and what was left out, with the reason for each."""
+
+    segments: list[Segment]
+    notes: list[str]
+
+
+def watch_time_s(fields: np.ndarray) -> np.ndarray:
+    """Seconds of the watch's wall clock at each datagram, continuous across midnight."""
+    clock = np.asarray(fields, dtype=np.float64)[:, _CLOCK]
+    seconds = clock[:, 0] * 3600.0 + clock[:, 1] * 60.0 + clock[:, 2] + clock[:, 3] * 1e-9
+    wraps = np.concatenate([[0.0], np.cumsum(np.diff(seconds) < -43200.0)])
+    return seconds + 86400.0 * wraps
+
+
+def time_order(fields: np.ndarray) -> np.ndarray:
+    """Row order that sorts datagrams by watch time and drops duplicates (UDP reorders and repeats)."""
+    times = watch_time_s(fields)
+    order = np.argsort(times, kind="stable")
+    keep = np.concatenate([[True], np.diff(times[order]) > 0.0])
+    return order[keep]
+
+
+def still_mask(fields: np.ndarray, times_s: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: the watch is still, judged on window means of angular speed and acceleration."""
+    fields = np.asarray(fields, dtype=np.float64)
+    width = max(int(round(STILL_WINDOW_S / max(float(np.median(np.diff(times_s))), 1e-3))), 1)
+    gyro = uniform_filter1d(np.linalg.norm(fields[:, _GYRO], axis=1), width, mode="nearest")
+    lacc = uniform_filter1d(np.linalg.norm(fields[:, _LACC], axis=1), width, mode="nearest")
+    return (gyro < STILL_GYRO_RAD_S) & (lacc < STILL_LACC_M_S2)
+
+
+def still_holds(fields: np.ndarray, times_s: np.ndarray) -> list[tuple[int, int]]:
+    """Row ranges ``[start, stop)`` where the watch is still for at least :data:`MIN_HOLD_S`."""
+    still = np.concatenate([[False], still_mask(fields, times_s), [False]])
+    edges = np.flatnonzero(np.diff(still.astype(np.int8)))
+    return [
+        (int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if times_s[b - 1] - times_s[a] >= MIN_HOLD_S
+    ]
+
+
+def gaps(times_s: np.ndarray, max_gap_s: float = MAX_GAP_S) -> np.ndarray:
+    """Rows that follow a watch-clock gap longer than ``max_gap_s`` (lost datagrams)."""
+    return np.flatnonzero(np.diff(times_s) > max_gap_s) + 1
+
+
+def segment_by_events(
+    events: Sequence[dict[str, Any]], event_rows: np.ndarray, n_rows: int
+) -> Segmentation:
+    """Demos between ``start`` and ``stop`` markers; a ``discard`` drops the demo just before it.
+
+    Args:
+        events: markers in time order, dicts with ``kind`` and optionally ``goal``.
+        event_rows: the session row at which each marker happened.
+        n_rows: rows in the session.
+    """
+    segments: list[Segment] = []
+    notes: list[str] = []
+    open_start: int | None = None
+    open_goal = None
+    for event, row in zip(events, event_rows):
+        kind = event.get("kind")
+        goal = None if event.get("goal") is None else np.asarray(event["goal"], dtype=float)
+        if kind == "start":
+            if open_start is not None:
+                notes.append(f"marker 'start' at row {open_start} has no 'stop': ignored")
+            open_start, open_goal = int(row), goal
+        elif kind == "stop":
+            if open_start is None:
+                notes.append(f"marker 'stop' at row {row} has no 'start': ignored")
+                continue
+            stop = min(int(row) + 1, n_rows)
+            segments.append(Segment(open_start, stop, goal if goal is not None else open_goal, "events"))
+            open_start = None
+        elif kind == "discard":
+            if segments:
+                dropped = segments.pop()
+                notes.append(f"demo at rows {dropped.start}..{dropped.stop} discarded by its marker")
+        else:
+            notes.append(f"unknown marker kind {kind!r}: ignored")
+    if open_start is not None:
+        notes.append(f"marker 'start' at row {open_start} has no 'stop': ignored")
+    return Segmentation(segments, notes)
+
+
+def segment_by_motion(
+    fields: np.ndarray,
+    times_s: np.ndarray,
+    wrist_at: Callable[[np.ndarray], np.ndarray],
+    placement: Placement,
+    first_row: int = 0,
+) -> Segmentation:
+    """Demos found from the motion: excursions from the start position to a rest on a shelf board.
+
+    Args:
+        fields: ``(N, 28)`` datagram fields in time order.
+        times_s: their watch times (:func:`watch_time_s`).
+        wrist_at: body-frame wrist positions ``(K, 3)`` at rows ``(K,)`` (the pose model's).
+        placement: the session's placement, to tell which holds are on the shelf.
+        first_row: rows before it (the calibration) are not searched.
+    """
+    holds = [(a, b) for a, b in still_holds(fields, times_s) if b > first_row]
+    notes: list[str] = []
+    if len(holds) < 2:
+        return Segmentation([], ["no rests found in the motion: is this a shelf-placement session?"])
+    positions = placement.body_to_world(np.stack([_hold_position(wrist_at, a, b) for a, b in holds]))
+    at_start = _start_place(positions)
+    segments: list[Segment] = []
+    leave = None  # index of the start hold the current excursion left from
+    for index, (a, b) in enumerate(holds):
+        if at_start[index]:
+            if leave is not None and index - leave > 1:
+                t = times_s[holds[leave][1] - 1]
+                notes.append(f"movement at {t - times_s[0]:.1f} s went back to the start without resting on a shelf board: skipped")
+            leave = index
+            continue
+        if leave is None or snap_goal(positions[index]) is None:
+            continue
+        margin = _rows_for(times_s, MARGIN_S)
+        start = max(holds[leave][1] - margin, holds[leave][0])
+        stop = min(a + margin, b)
+        segments.append(Segment(start, stop, None, "motion"))
+        leave = None
+    return Segmentation(segments, notes)
+
+
+def check_segments(segmentation: Segmentation, times_s: np.ndarray) -> Segmentation:
+    """Drop demos that are too short or span a long gap in the data, each with a note."""
+    gap_rows = gaps(times_s)
+    kept: list[Segment] = []
+    notes = list(segmentation.notes)
+    for segment in segmentation.segments:
+        begin = times_s[segment.start] - times_s[0]
+        duration = times_s[segment.stop - 1] - times_s[segment.start]
+        crossing = gap_rows[(gap_rows > segment.start) & (gap_rows < segment.stop)]
+        if duration < MIN_DEMO_S:
+            notes.append(f"demo at {begin:.1f} s lasts only {duration:.2f} s (< {MIN_DEMO_S} s): skipped")
+        elif len(crossing):
+            lost = float(np.max(times_s[crossing] - times_s[crossing - 1]))
+            notes.append(f"demo at {begin:.1f} s has a {lost:.2f} s gap in the data (datagrams lost): skipped")
+        else:
+            kept.append(segment)
+    return Segmentation(kept, notes)
+
+
+def _hold_position(wrist_at: Callable[[np.ndarray], np.ndarray], start: int, stop: int) -> np.ndarray:
+    """Mean wrist position over the middle of a hold (a few rows suffice: the arm is still)."""
+    rows = np.unique(np.linspace(start + (stop - start) // 4, stop - 1 - (stop - start) // 4, 5).astype(int))
+    return np.asarray(wrist_at(rows)).mean(axis=0)
+
+
+def _start_place(positions: np.ndarray) -> np.ndarray:
+    """Which holds are at the start position: the place the person comes back to most often."""
+    distance = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
+    neighbours = (distance < SAME_PLACE_M).sum(axis=1)
+    centre = positions[distance[np.argmax(neighbours)] < SAME_PLACE_M].mean(axis=0)
+    return np.linalg.norm(positions - centre, axis=1) < SAME_PLACE_M
+
+
+def _rows_for(times_s: np.ndarray, seconds: float) -> int:
+    return max(int(round(seconds / max(float(np.median(np.diff(times_s))), 1e-3))), 1)
