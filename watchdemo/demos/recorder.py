@@ -109,16 +109,25 @@ class Recorder:
         self._selector = selectors.DefaultSelector()
         self._imu_socket = _bind_udp(host, port, "IMU")
         self._selector.register(self._imu_socket, selectors.EVENT_READ, self._on_imu)
+        self.imu_address: tuple[str, int] = self._imu_socket.getsockname()[:2]
+        """The (host, port) the IMU socket is bound to."""
         self._audio_socket = None
+        self.audio_address: tuple[str, int] | None = None
+        """The (host, port) the audio socket is bound to, or ``None``."""
         if audio_port is not None:
-            self._audio_socket = _bind_udp(host, audio_port, "audio")
+            try:
+                self._audio_socket = _bind_udp(host, audio_port, "audio")
+            except UserError:
+                self._close_sockets()
+                raise
             self._selector.register(self._audio_socket, selectors.EVENT_READ, self._on_audio)
+            self.audio_address = self._audio_socket.getsockname()[:2]
         self.flush_interval_s = flush_interval_s
         started = {
             "recorder": f"watchdemo {__version__}",
             "started_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "imu_port": self.imu_address[1],
-            "audio_port": None if self._audio_socket is None else self.audio_address[1],
+            "audio_port": None if self.audio_address is None else self.audio_address[1],
         }
         try:
             self._writer = sio.SessionWriter(out, {**(metadata or {}), **started})
@@ -139,16 +148,6 @@ class Recorder:
     def path(self) -> os.PathLike:
         """The session file being written."""
         return self._writer.path
-
-    @property
-    def imu_address(self) -> tuple[str, int]:
-        """The (host, port) the IMU socket is bound to."""
-        return self._imu_socket.getsockname()[:2]
-
-    @property
-    def audio_address(self) -> tuple[str, int] | None:
-        """The (host, port) the audio socket is bound to, or ``None``."""
-        return None if self._audio_socket is None else self._audio_socket.getsockname()[:2]
 
     def status(self) -> RecorderStatus:
         """The current counters."""
