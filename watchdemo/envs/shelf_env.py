@@ -41,7 +41,7 @@ MODEL_PATH = Path(__file__).with_name("assets") / "shelf_place.xml"
 ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 FINGER_JOINTS = ("finger_left", "finger_right")
 #: Joint positions the start-pose IK begins from: elbow up, wrist above the tool.
-HOME_QPOS = np.array([1.87, -1.64, -2.54, -2.10, 0.30, -1.57])
+HOME_QPOS = np.array([-2.17, -1.50, 2.54, -1.04, 2.55, -1.57])
 #: The gripper's fixed orientation: tool axis (z) along world +x, fingers closing along world y.
 TOOL_ROTATION = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 #: Box the tool target is kept in (world frame, metres): the reachable space above the table.
