@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Set up watchdemo on a fresh Debian or Ubuntu machine: the system libraries that offscreen MuJoCo
+# rendering needs (MUJOCO_GL=egl), then a virtual environment .venv with the package (editable) and
+# its test tools. Safe to run again.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+packages=(libegl1 libgl1 libegl-mesa0)
+if ! dpkg -s "${packages[@]}" >/dev/null 2>&1; then
+    sudo=""
+    if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
+    $sudo apt-get update -q
+    $sudo apt-get install -y -q "${packages[@]}"
+fi
+
+python3 -m venv .venv
+.venv/bin/pip install -q -e '.[test]'
+echo "set up: run the tests with  .venv/bin/pytest -q"
