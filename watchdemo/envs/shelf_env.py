@@ -73,7 +73,7 @@ class ShelfPlaceEnv(gym.Env):
         render_mode: ``"rgb_array"`` (offscreen) or ``"human"`` (a window, where a display exists).
         width: rendered image width.
         height: rendered image height.
-        camera: the model camera ``rgb_array`` renders from (``scene`` or ``front``).
+        camera: the model camera ``rgb_array`` renders from (``scene`` or ``left``).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -224,9 +224,9 @@ class ShelfPlaceEnv(gym.Env):
         """An RGB image ``(height, width, 3)`` for ``rgb_array``; update the window for ``human``."""
         if self.render_mode == "human":
             if self._viewer is None:
-                import mujoco.viewer
+                import mujoco.viewer as mujoco_viewer
 
-                self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+                self._viewer = mujoco_viewer.launch_passive(self.model, self.data)
             self._viewer.sync()
             return None
         if self.render_mode == "rgb_array":

@@ -24,6 +24,8 @@
   </visual>
 
   <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.68 0.85" rgb2="0.95 0.95 0.97"
+             width="256" height="256"/>
     <texture name="grid" type="2d" builtin="checker" width="256" height="256"
              rgb1="0.82 0.82 0.8" rgb2="0.74 0.74 0.72"/>
     <material name="table" texture="grid" texrepeat="6 6"/>
@@ -50,7 +52,7 @@
           contype="2" conaffinity="8"/>
     <body name="lookat" pos="0.33 0 0.22"/>
     <camera name="scene" pos="-0.55 -1.05 0.95" mode="targetbody" target="lookat" fovy="45"/>
-    <camera name="front" pos="1.6 0.0 0.55" mode="targetbody" target="lookat" fovy="40"/>
+    <camera name="left" pos="0.05 1.25 0.85" mode="targetbody" target="lookat" fovy="45"/>
 
     <!-- the start area: a marked square on the table below where the held cube begins -->
     <geom name="start_area" type="box" pos="0.25 0.25 0.0005" size="0.04 0.04 0.0005"
