@@ -86,11 +86,12 @@ def still_holds(fields: np.ndarray, min_hold_s: float = MIN_HOLD_S) -> list[tupl
     """Row ranges ``[start, stop)`` in which the watch is held still for at least ``min_hold_s``."""
     fields = np.asarray(fields, dtype=float)
     dt = np.clip(fields[:, _DT], 1e-3, 0.1)
-    speed = np.linalg.norm(fields[:, _GYRO], axis=1)
-    # Smooth over ~0.25 s so single noisy datagrams neither break nor make a hold.
+    # Average the angular velocity over ~0.25 s before taking its size: sensor noise cancels out,
+    # so single noisy datagrams neither break a hold nor make one.
     width = max(int(round(0.25 / np.median(dt))), 1)
-    smooth = np.convolve(speed, np.ones(width) / width, mode="same")
-    still = np.concatenate([[False], smooth < STILL_GYRO_RAD_S, [False]])
+    kernel = np.ones(width) / width
+    smooth = np.stack([np.convolve(fields[:, k], kernel, mode="same") for k in range(_GYRO.start, _GYRO.stop)], 1)
+    still = np.concatenate([[False], np.linalg.norm(smooth, axis=1) < STILL_GYRO_RAD_S, [False]])
     edges = np.flatnonzero(np.diff(still.astype(int)))
     holds = []
     for start, stop in zip(edges[::2], edges[1::2]):

@@ -66,6 +66,24 @@ class PoseDataset:
         fields["sequence_start"] = np.concatenate([p.sequence_start + o for p, o in zip(parts, offsets)])
         return cls(**fields)
 
+    def recording_bounds(self) -> list[tuple[int, int]]:
+        """Row ranges ``[start, stop)`` of the recordings, in order."""
+        starts = np.flatnonzero(self.sequence_start == np.arange(len(self)))
+        return list(zip(starts.tolist(), starts[1:].tolist() + [len(self)]))
+
+    def select_subjects(self, subjects, exclude: bool = False) -> PoseDataset:
+        """The recordings of ``subjects`` (or, with ``exclude``, of every other subject)."""
+        wanted = set(int(s) for s in subjects)
+        parts = []
+        for start, stop in self.recording_bounds():
+            if (int(self.subject[start]) in wanted) != exclude:
+                part = {f.name: getattr(self, f.name)[start:stop] for f in dataclasses.fields(self)}
+                part["sequence_start"] = part["sequence_start"] - start
+                parts.append(PoseDataset(**part))
+        if not parts:
+            raise ValueError("no recordings of the selected subjects")
+        return PoseDataset.concatenate(parts)
+
     def positions(self) -> tuple[np.ndarray, np.ndarray]:
         """True elbow and wrist positions ``(N, 3)``, body frame, metres."""
         return arm_positions(

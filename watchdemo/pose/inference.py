@@ -28,8 +28,10 @@ from watchdemo.pose.targets import decode_positions
 
 #: Where the shipped default model lives inside the package.
 DEFAULT_MODEL = "default_model.pt"
-#: MC samples per datagram unless told otherwise (offline and streaming).
-DEFAULT_MC_SAMPLES = 150
+#: MC samples per datagram offline: a stable mean and spread at >= 100x real time on two cores.
+OFFLINE_MC_SAMPLES = 30
+#: MC samples per datagram when streaming (the seed paper's 150).
+STREAM_MC_SAMPLES = 150
 #: Wrist clusters count as separate when their centres are this far apart (metres) ...
 MULTIMODAL_MIN_SEPARATION_M = 0.08
 #: ... and this many pooled standard deviations apart (Ashman's D) ...
@@ -103,13 +105,15 @@ class PosePredictor:
         fields: np.ndarray,
         upper_arm_m: float,
         lower_arm_m: float,
-        mc_samples: int = DEFAULT_MC_SAMPLES,
+        mc_samples: int = OFFLINE_MC_SAMPLES,
         calibration: Calibration | None = None,
         return_samples: bool = False,
         batch_size: int = 4096,
     ) -> PoseResult:
         """Arm pose at every datagram of a recording ``(N, 28)``, batched over all its windows.
 
+        All datagrams are seen by the same ``mc_samples`` thinned networks (dropout masks), so
+        ``wrist_samples[:, k]`` is one coherent trajectory.
         The calibration is the watch's own (fields 23..27) or estimated from the recording unless
         given. ``mc_samples = 0`` switches dropout off (one deterministic pass, zero spread).
         """
@@ -127,7 +131,7 @@ class PosePredictor:
         sequence_start: np.ndarray,
         upper_arm_m,
         lower_arm_m,
-        mc_samples: int = DEFAULT_MC_SAMPLES,
+        mc_samples: int = OFFLINE_MC_SAMPLES,
         return_samples: bool = False,
         batch_size: int = 4096,
         rows: np.ndarray | None = None,
@@ -140,16 +144,17 @@ class PosePredictor:
         upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
         lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
         tensor = torch.from_numpy(np.ascontiguousarray(features, dtype=np.float32))
+        masks = self.model.dropout_masks(mc_samples) if mc_samples > 0 else None
         parts = []
         chunk = max(batch_size // max(mc_samples, 1), 1)
         for first in range(0, len(rows), chunk):
             ends = rows[first : first + chunk]
             windows = tensor[torch.from_numpy(window_indices(ends, sequence_start, self.window))]
-            parts.append(self._summarise(windows, upper[ends], lower[ends], mc_samples, return_samples))
+            parts.append(self._summarise(windows, upper[ends], lower[ends], mc_samples, return_samples, masks))
         return _concatenate(parts)
 
-    def _summarise(self, windows, upper_len, lower_len, mc_samples, return_samples) -> PoseResult:
-        values = self.model.sample(windows, mc_samples).numpy()  # (S, B, size)
+    def _summarise(self, windows, upper_len, lower_len, mc_samples, return_samples, masks=None) -> PoseResult:
+        values = self.model.sample(windows, mc_samples, masks).numpy()  # (S, B, size)
         elbow, wrist = decode_positions(self.model.config.target, values, upper_len[None], lower_len[None])
         elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
         return PoseResult(
@@ -166,7 +171,7 @@ class PosePredictor:
         self,
         upper_arm_m: float,
         lower_arm_m: float,
-        mc_samples: int = DEFAULT_MC_SAMPLES,
+        mc_samples: int = STREAM_MC_SAMPLES,
         calibration: Calibration | None = None,
     ) -> StreamingPredictor:
         """A predictor fed one datagram at a time (see :class:`StreamingPredictor`)."""
@@ -185,7 +190,7 @@ class StreamingPredictor:
         predictor: PosePredictor,
         upper_arm_m: float,
         lower_arm_m: float,
-        mc_samples: int = DEFAULT_MC_SAMPLES,
+        mc_samples: int = STREAM_MC_SAMPLES,
         calibration: Calibration | None = None,
     ):
         self.predictor = predictor

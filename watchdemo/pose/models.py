@@ -93,12 +93,11 @@ class PoseModel(nn.Module):
         else:
             self.lstm = None
             width = config.n_features
-        layers: list[nn.Module] = []
+        self.hidden = nn.ModuleList()
         for _ in range(config.head_layers):
-            layers += [nn.Linear(width, config.head_hidden), nn.SELU(), nn.Dropout(config.dropout)]
+            self.hidden.append(nn.Linear(width, config.head_hidden))
             width = config.head_hidden
-        layers.append(nn.Linear(width, TARGET_SIZES[config.target]))
-        self.head = nn.Sequential(*layers)
+        self.output = nn.Linear(width, TARGET_SIZES[config.target])
 
     def trunk(self, windows: torch.Tensor) -> torch.Tensor:
         """Deterministic features ``(B, width)`` of raw feature windows ``(B, window, F)``."""
@@ -108,6 +107,21 @@ class PoseModel(nn.Module):
         output, _ = self.lstm(x)
         return output[:, -1]
 
+    def head(self, features: torch.Tensor, masks: list[torch.Tensor] | None = None) -> torch.Tensor:
+        """Standardised target values from trunk features.
+
+        Without ``masks`` dropout follows the module's train/eval mode; with them (from
+        :meth:`dropout_masks`) each hidden layer's output is multiplied by its mask instead.
+        """
+        x = features
+        for index, layer in enumerate(self.hidden):
+            x = torch.nn.functional.selu(layer(x))
+            if masks is None:
+                x = torch.nn.functional.dropout(x, self.config.dropout, self.training)
+            else:
+                x = x * masks[index]
+        return self.output(x)
+
     def forward(self, windows: torch.Tensor) -> torch.Tensor:
         """Standardised target values ``(B, size)``; dropout follows the module's train/eval mode."""
         return self.head(self.trunk(windows))
@@ -116,23 +130,32 @@ class PoseModel(nn.Module):
         """Raw target values from standardised ones."""
         return values * self.target_std + self.target_mean
 
-    @torch.no_grad()
-    def sample(self, windows: torch.Tensor, mc_samples: int) -> torch.Tensor:
-        """Raw target values ``(S, B, size)``: ``S = mc_samples`` MC-dropout passes in one batch.
+    def dropout_masks(self, mc_samples: int) -> list[torch.Tensor]:
+        """Dropout masks of ``mc_samples`` thinned networks: one ``(S, 1, width)`` per hidden layer.
 
+        Entries are 0 (dropped) or ``1 / (1 - p)``, exactly as :func:`torch.nn.functional.dropout`
+        scales them. Drawing a mask per network rather than per value is what makes MC dropout
+        cheap here: random numbers for ``S x width`` values instead of ``S x batch x width``.
+        """
+        keep = 1.0 - self.config.dropout
+        return [
+            (torch.rand(mc_samples, 1, layer.out_features) < keep).float() / keep for layer in self.hidden
+        ]
+
+    @torch.no_grad()
+    def sample(self, windows: torch.Tensor, mc_samples: int, masks: list[torch.Tensor] | None = None) -> torch.Tensor:
+        """Raw target values ``(S, B, size)`` of ``S = mc_samples`` thinned networks, in one batch.
+
+        Every window of the batch is seen by the same ``S`` networks (their dropout masks are drawn
+        here unless given), so the samples of consecutive windows form coherent trajectories.
         ``mc_samples = 0`` gives one deterministic pass (dropout off), shaped ``(1, B, size)``.
         """
         self.eval()
         features = self.trunk(windows)
         if mc_samples <= 0:
             return self.unstandardize(self.head(features))[None]
-        self.head.train()
-        try:
-            repeated = features.repeat(mc_samples, 1)
-            values = self.head(repeated).reshape(mc_samples, len(features), -1)
-        finally:
-            self.head.eval()
-        return self.unstandardize(values)
+        masks = masks if masks is not None else self.dropout_masks(mc_samples)
+        return self.unstandardize(self.head(features[None], masks))
 
     def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
         """Write config, weights, statistics and ``metadata`` (plain JSON-able values)."""

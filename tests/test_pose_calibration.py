@@ -1,0 +1,56 @@
+"""Calibration from the watch's fields and from the calibration holds of a recording."""
+
+import numpy as np
+import pytest
+
+from watchdemo.demos.protocol import IMU_INDEX
+from watchdemo.errors import UserError
+from watchdemo.pose.calibration import calibrate, calibration_from_fields, estimate_calibration, still_holds
+from watchdemo.pose.virtual_session import PHASES, make_session
+
+
+def _angle_deg(a: float, b: float) -> float:
+    return abs(np.degrees(np.angle(np.exp(1j * (a - b)))))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_estimated_calibration_matches_the_watchs_own(seed):
+    sent = make_session(seconds=5, seed=seed)
+    silent = make_session(seconds=5, seed=seed, send_calibration=False)
+    watch = calibration_from_fields(sent.fields)
+    assert watch is not None and watch.source == "watch"
+    assert calibration_from_fields(silent.fields) is None
+    estimated = estimate_calibration(silent.fields)
+    assert estimated.source == "estimated"
+    assert _angle_deg(estimated.heading_rad, watch.heading_rad) < 2.0
+    assert abs(estimated.chest_pressure_hpa - watch.chest_pressure_hpa) < 0.01
+    # The facing direction is found to within the few degrees people miss "straight ahead" by.
+    assert _angle_deg(estimated.heading_rad, sent.subject.heading_rad) < 15.0
+
+
+def test_holds_are_the_calibration_phases():
+    session = make_session(seconds=5, seed=4, send_calibration=False)
+    phase = session.truth["phase"]
+    holds = still_holds(session.fields)
+    chest, forward = holds[0], holds[1]
+    assert np.mean(phase[slice(*chest)] == PHASES["calib_chest"]) > 0.8
+    assert np.mean(phase[slice(*forward)] == PHASES["calib_forward"]) > 0.8
+
+
+def test_relative_pressure_and_orientation_at_the_forward_hold():
+    session = make_session(seconds=5, seed=5)
+    calibration = calibrate(session.fields)
+    forward = session.truth["phase"] == PHASES["calib_forward"]
+    chest = session.truth["phase"] == PHASES["calib_chest"]
+    relative = calibration.relative_pressure(session.fields[:, IMU_INDEX["pressure"]])
+    assert abs(relative[chest].mean()) < 0.01
+    rotvec = session.fields[forward][:, IMU_INDEX["rotvec_w"] : IMU_INDEX["rotvec_z"] + 1]
+    device_x = calibration.orientation(rotvec)[:, :, 0]
+    # Arm stretched forward: the calibrated device x axis points along the body's +x.
+    assert device_x[:, 0].mean() > 0.95
+
+
+def test_recording_without_calibration_is_a_user_error():
+    session = make_session(seconds=8, seed=6, calibrate=False, send_calibration=False)
+    with pytest.raises(UserError, match="calibrat"):
+        calibrate(session.fields)

@@ -1,0 +1,171 @@
+"""``watchdemo pose run``: add the estimated arm pose to a session file as ``/pose/...`` channels.
+
+Channels written (one message per IMU datagram, at the datagram's receive time):
+
+- ``/pose/arm``: JSON, body frame (metres): ``wrist``, ``elbow`` (MC means), ``wrist_std``,
+  ``elbow_std`` (per-axis spread), ``multimodal``, and ``wrist_world``, ``elbow_world`` placed in the
+  env world frame by the session's placement.
+- ``/pose/samples`` (with ``samples=True``): JSON, the MC samples ``wrist`` and ``elbow``, ``(S, 3)``.
+- ``/pose/scene``: ``foxglove.SceneUpdate`` of the arm, and ``/pose/tf``: ``foxglove.FrameTransform``
+  placing the body frame in the world (once, at the first datagram).
+
+The session metadata gains a ``pose`` record: model, calibration used, arm lengths and MC samples.
+Running again replaces the ``/pose`` channels of an earlier run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from watchdemo.demos.session_io import SessionWriter, iter_messages, read_session
+from watchdemo.errors import UserError
+from watchdemo.pose.calibration import calibrate
+from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
+from watchdemo.pose.scene import arm_scene, body_transform
+
+TOPIC_ARM = "/pose/arm"
+TOPIC_SAMPLES = "/pose/samples"
+TOPIC_SCENE = "/pose/scene"
+TOPIC_TF = "/pose/tf"
+#: Arm lengths used when neither the command nor the session's metadata gives them (adult means).
+DEFAULT_UPPER_ARM_M = 0.305
+DEFAULT_LOWER_ARM_M = 0.255
+
+_VECTOR = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+ARM_SCHEMA = {
+    "title": "watchdemo.ArmPose",
+    "description": "Estimated left-arm pose; body frame: origin left shoulder, x forward, y left, z up; metres.",
+    "type": "object",
+    "properties": {
+        "wrist": _VECTOR,
+        "elbow": _VECTOR,
+        "wrist_std": _VECTOR,
+        "elbow_std": _VECTOR,
+        "wrist_world": _VECTOR,
+        "elbow_world": _VECTOR,
+        "multimodal": {"type": "boolean", "description": "wrist samples in two or more separate clusters"},
+    },
+    "required": ["wrist", "elbow", "wrist_std", "elbow_std", "multimodal"],
+}
+SAMPLES_SCHEMA = {
+    "title": "watchdemo.ArmPoseSamples",
+    "description": "MC-dropout samples of the wrist and elbow, body frame, metres.",
+    "type": "object",
+    "properties": {"wrist": {"type": "array", "items": _VECTOR}, "elbow": {"type": "array", "items": _VECTOR}},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class RunReport:
+    """What :func:`run_pose` did."""
+
+    path: Path
+    datagrams: int
+    upper_arm_m: float
+    lower_arm_m: float
+    calibration_source: str
+    mc_samples: int
+    multimodal_share: float
+
+
+def run_pose(
+    src: str | os.PathLike,
+    dst: str | os.PathLike | None = None,
+    predictor: PosePredictor | None = None,
+    mc_samples: int = OFFLINE_MC_SAMPLES,
+    samples: bool = False,
+    upper_arm_m: float | None = None,
+    lower_arm_m: float | None = None,
+    progress: bool = True,
+) -> RunReport:
+    """Estimate the arm pose of every datagram of ``src`` and write the ``/pose`` channels.
+
+    ``dst`` defaults to ``src`` itself (rewritten through a temporary file). Arm lengths default to
+    the session metadata's, then to :data:`DEFAULT_UPPER_ARM_M` and :data:`DEFAULT_LOWER_ARM_M`.
+    """
+    src = Path(src)
+    dst = Path(dst) if dst is not None else src
+    session = read_session(src)
+    if len(session.fields) == 0:
+        raise UserError(f"{src}: the session holds no IMU datagrams")
+    upper = float(upper_arm_m or session.metadata.get("upper_arm_m") or DEFAULT_UPPER_ARM_M)
+    lower = float(lower_arm_m or session.metadata.get("lower_arm_m") or DEFAULT_LOWER_ARM_M)
+    predictor = predictor or PosePredictor.load()
+    calibration = calibrate(session.fields)
+    result = predictor.predict_session(
+        session.fields, upper, lower, mc_samples=mc_samples, calibration=calibration, return_samples=samples
+    )
+    pose_metadata = {
+        "model": predictor.metadata.get("name", "default"),
+        "calibration": dataclasses.asdict(calibration),
+        "upper_arm_m": upper,
+        "lower_arm_m": lower,
+        "mc_samples": mc_samples,
+    }
+    metadata = {key: value for key, value in session.metadata.items() if key != "complete"}
+    metadata["pose"] = pose_metadata
+    handle, temporary = tempfile.mkstemp(suffix=".mcap", dir=dst.parent)
+    os.close(handle)
+    try:
+        with SessionWriter(temporary, metadata) as writer:
+            for message in iter_messages(src):
+                if not message.topic.startswith("/pose/"):
+                    schema = message.schema
+                    writer.write_raw(
+                        message.topic, message.log_time_ns, message.data, message.encoding,
+                        schema_name=schema.name if schema else "",
+                        schema_encoding=schema.encoding if schema else "",
+                        schema_data=bytes(schema.data) if schema else b"",
+                    )
+            _write_pose(writer, session, result, progress)
+        os.replace(temporary, dst)
+    finally:
+        if os.path.exists(temporary):
+            os.remove(temporary)
+    return RunReport(
+        path=dst,
+        datagrams=len(session.fields),
+        upper_arm_m=upper,
+        lower_arm_m=lower,
+        calibration_source=calibration.source,
+        mc_samples=mc_samples,
+        multimodal_share=float(result.multimodal.mean()),
+    )
+
+
+def _write_pose(writer: SessionWriter, session, result, progress: bool) -> None:
+    placement = session.placement
+    times = session.receive_time_ns
+    wrist_world = placement.body_to_world(result.wrist_mean)
+    elbow_world = placement.body_to_world(result.elbow_mean)
+    writer.write_protobuf(TOPIC_TF, int(times[0]), body_transform(int(times[0]), placement))
+    for i in tqdm(range(len(times)), desc="write /pose", disable=not progress, unit="msg"):
+        t = int(times[i])
+        arm = {
+            "wrist": _rounded(result.wrist_mean[i]),
+            "elbow": _rounded(result.elbow_mean[i]),
+            "wrist_std": _rounded(result.wrist_std[i]),
+            "elbow_std": _rounded(result.elbow_std[i]),
+            "wrist_world": _rounded(wrist_world[i]),
+            "elbow_world": _rounded(elbow_world[i]),
+            "multimodal": bool(result.multimodal[i]),
+        }
+        writer.write_json(TOPIC_ARM, ARM_SCHEMA["title"], ARM_SCHEMA, t, arm)
+        if result.wrist_samples is not None:
+            draws = {"wrist": _rounded(result.wrist_samples[i]), "elbow": _rounded(result.elbow_samples[i])}
+            writer.write_json(TOPIC_SAMPLES, SAMPLES_SCHEMA["title"], SAMPLES_SCHEMA, t, draws)
+        scene = arm_scene(
+            t, result.elbow_mean[i], result.wrist_mean[i], result.elbow_std[i], result.wrist_std[i], bool(result.multimodal[i])
+        )
+        writer.write_protobuf(TOPIC_SCENE, t, scene)
+
+
+def _rounded(values: np.ndarray) -> list:
+    """Plain lists rounded to 10 µm: plenty, and it keeps the files small."""
+    return np.round(values, 5).tolist()
