@@ -1,0 +1,111 @@
+"""The full configuration of a training run, saved as JSON in the run folder.
+
+Defaults are the settings the benchmarks (``experiments/learning_task.py``) found to work; each aid
+that few-demo GAIL needs is one explicit field, so that a run says exactly what helped it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+from watchdemo.errors import UserError
+
+#: Learners that ``watchdemo train --algo`` knows.
+ALGOS = ("gail", "bc", "ppo", "scripted")
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    """Everything that decides a training run.
+
+    Attributes:
+        algo: ``gail`` (GAIL with a PPO generator), ``bc`` (behaviour cloning), ``ppo`` (PPO on the
+            task term alone, no demos) or ``scripted`` (the via-point expert; nothing is trained).
+        timesteps: env steps of GAIL or PPO training.
+        seed: seeds the networks, the envs' resets and the training goal draw's order.
+        task_weight: weight of the dense task term ``-w * |cube - goal|`` (m) added to the GAIL
+            generator's reward every step (0 = plain GAIL); PPO's whole reward.
+        warm_start_epochs: behaviour-cloning epochs on the demos before GAIL or PPO (0 = none).
+        relabel: goal relabelling of the demos: ``none``, ``hindsight`` (goal = where the cube came
+            to rest), ``shift`` (replayed copies bent towards shifted goals) or ``hindsight+shift``.
+        normalize: standardise the policy's observations (SB3 ``VecNormalize``, statistics first
+            taken from the demos, then updated during RL) and the discriminator's inputs.
+        bc_epochs: epochs of ``--algo bc`` training.
+        n_envs: parallel envs collecting generator experience.
+        vec_env: ``dummy`` (all envs in this process) or ``subproc`` (one process each).
+        train_goals: goal set the training envs draw from (never the eval goals' draw).
+        train_goal_seed: seed of that draw.
+        n_steps: PPO rollout steps per env per update (a multiple of the 40-step horizon).
+        batch_size: PPO minibatch size.
+        n_epochs: PPO epochs per update.
+        learning_rate: PPO and BC learning rate.
+        gamma: PPO discount.
+        ent_coef: PPO entropy bonus.
+        demo_batch_size: expert transitions per discriminator batch (capped at the demos' size).
+        disc_updates: discriminator updates per GAIL round (one round = ``n_envs * n_steps`` steps).
+        disc_learning_rate: discriminator learning rate.
+        checkpoint_every: env steps between checkpoints (for ``--resume``).
+    """
+
+    algo: str = "gail"
+    timesteps: int = 200_000
+    seed: int = 0
+    task_weight: float = 3.0
+    warm_start_epochs: int = 0
+    relabel: str = "shift"
+    normalize: bool = False
+    bc_epochs: int = 100
+    n_envs: int = 8
+    vec_env: str = "dummy"
+    train_goals: str = "uniform:1000"
+    train_goal_seed: int = 1000
+    n_steps: int = 120
+    batch_size: int = 240
+    n_epochs: int = 5
+    learning_rate: float = 3e-4
+    gamma: float = 0.95
+    ent_coef: float = 0.0
+    demo_batch_size: int = 240
+    disc_updates: int = 4
+    disc_learning_rate: float = 3e-4
+    checkpoint_every: int = 50_000
+
+    def __post_init__(self) -> None:
+        from watchdemo.policies.augment import RELABEL_MODES
+
+        if self.algo not in ALGOS:
+            raise UserError(f"unknown algo {self.algo!r}: use one of {', '.join(ALGOS)}")
+        if self.relabel not in RELABEL_MODES:
+            raise UserError(f"unknown relabelling {self.relabel!r}: use one of {', '.join(RELABEL_MODES)}")
+        if self.vec_env not in ("dummy", "subproc"):
+            raise UserError(f"unknown vec env {self.vec_env!r}: use 'dummy' or 'subproc'")
+        if self.algo in ("gail", "ppo") and self.timesteps < self.round_steps:
+            raise UserError(
+                f"--timesteps {self.timesteps} is less than one update ({self.round_steps} steps = "
+                f"{self.n_envs} envs x {self.n_steps} steps); give more"
+            )
+        if self.n_envs < 1 or self.bc_epochs < 1 or self.warm_start_epochs < 0:
+            raise UserError("n_envs and bc_epochs must be positive, warm_start_epochs at least 0")
+
+    @property
+    def round_steps(self) -> int:
+        """Env steps per PPO update (one GAIL round)."""
+        return self.n_envs * self.n_steps
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in known})
+
+
+def save_json(path: Path, data: dict[str, Any]) -> None:
+    """Write ``data`` as indented JSON (atomically: a crash never leaves half a file)."""
+    temporary = path.with_suffix(path.suffix + ".tmp")
+    temporary.write_text(json.dumps(data, indent=2) + "\n")
+    temporary.replace(path)

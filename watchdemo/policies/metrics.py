@@ -1,0 +1,52 @@
+"""Path measures of one placement: length, jerk, and how human-like it is (DTW to a human's path)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Points each path is resampled to (evenly by arc length) before DTW, so speed does not count.
+DTW_POINTS = 50
+
+
+def path_length(path: np.ndarray) -> float:
+    """Length (m) of a ``(T, 3)`` path."""
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def mean_jerk(path: np.ndarray, dt: float) -> float:
+    """Mean magnitude (m/s^3) of the third time derivative of a path sampled every ``dt`` seconds."""
+    if len(path) < 4:
+        return 0.0
+    return float(np.linalg.norm(np.diff(path, n=3, axis=0), axis=1).mean() / dt**3)
+
+
+def resample_by_length(path: np.ndarray, points: int = DTW_POINTS) -> np.ndarray:
+    """``points`` positions evenly spaced along ``path``'s arc length (its ends included)."""
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    if along[-1] == 0:
+        return np.repeat(path[:1], points, axis=0)
+    ticks = np.linspace(0.0, along[-1], points)
+    return np.column_stack([np.interp(ticks, along, path[:, k]) for k in range(path.shape[1])])
+
+
+def dtw_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Dynamic-time-warping distance of two paths: mean distance (m) between matched points.
+
+    Both paths are first resampled by arc length (:func:`resample_by_length`), so the measure
+    compares shapes, not speeds. The cost is the optimal warping's summed point distances divided
+    by the number of matched pairs on it.
+    """
+    a, b = resample_by_length(np.asarray(a, float)), resample_by_length(np.asarray(b, float))
+    cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
+    n, m = cost.shape
+    total = np.full((n + 1, m + 1), np.inf)
+    steps = np.zeros((n + 1, m + 1))
+    total[0, 0] = 0.0
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            options = (total[i - 1, j - 1], total[i - 1, j], total[i, j - 1])
+            k = int(np.argmin(options))
+            previous = ((i - 1, j - 1), (i - 1, j), (i, j - 1))[k]
+            total[i, j] = cost[i - 1, j - 1] + options[k]
+            steps[i, j] = steps[previous] + 1
+    return float(total[n, m] / steps[n, m])

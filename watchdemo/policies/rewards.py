@@ -1,0 +1,66 @@
+"""The dense task term, and GAIL whose generator reward adds it.
+
+The demos carry the path's shape (lift over the board edge); a dense task term carries the
+precision. The task term is ``-weight * |cube - goal|`` (metres) after every step, computed from
+the flattened next observation, so it needs nothing but the observation the learners already see.
+
+* ``PPO`` on the task term alone: the env's reward replaced by :func:`task_reward_fn` through
+  ``imitation``'s ``RewardVecEnvWrapper``.
+* GAIL with the task term: :class:`TaskTermGAIL` gives the generator the discriminator's reward
+  plus the task term (``imitation``'s ``ForwardWrapper`` around the processed GAIL reward); the
+  discriminator itself is trained exactly as in plain GAIL and never sees the term.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+from imitation.algorithms.adversarial.gail import GAIL, RewardNetFromDiscriminatorLogit
+from imitation.rewards import reward_nets
+
+from watchdemo.policies import layout
+
+
+def task_term(next_obs: np.ndarray | th.Tensor, weight: float) -> np.ndarray | th.Tensor:
+    """``-weight`` times the cube's distance to the goal (m), per row of flattened observations."""
+    difference = next_obs[:, layout.ACHIEVED] - next_obs[:, layout.DESIRED]
+    if isinstance(difference, th.Tensor):
+        return -weight * th.linalg.norm(difference, dim=1)
+    return -weight * np.linalg.norm(difference, axis=1)
+
+
+def task_reward_fn(weight: float):
+    """A ``RewardFn`` (obs, acts, next_obs, dones) -> rewards giving the task term alone."""
+
+    def reward(obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray, dones: np.ndarray) -> np.ndarray:
+        return task_term(next_obs, weight).astype(np.float32)
+
+    return reward
+
+
+class TaskTermReward(reward_nets.ForwardWrapper):
+    """A reward net's output plus the task term of the next observation."""
+
+    def __init__(self, base: reward_nets.RewardNet, weight: float) -> None:
+        super().__init__(base)
+        self.weight = weight
+
+    def forward(self, state: th.Tensor, action: th.Tensor, next_state: th.Tensor, done: th.Tensor) -> th.Tensor:
+        return self.base(state, action, next_state, done) + task_term(next_state, self.weight)
+
+
+class TaskTermGAIL(GAIL):
+    """GAIL whose generator is rewarded with the discriminator's reward plus the task term.
+
+    ``task_weight = 0`` is plain GAIL. Only :attr:`reward_train` (what the generator's env is
+    wrapped with) changes; discriminator training uses the raw logits as in :class:`GAIL`.
+    """
+
+    def __init__(self, *, reward_net: reward_nets.RewardNet, task_weight: float, **kwargs) -> None:
+        processed = RewardNetFromDiscriminatorLogit(reward_net)
+        self._generator_reward = TaskTermReward(processed, task_weight) if task_weight else processed
+        super().__init__(reward_net=reward_net, **kwargs)
+
+    @property
+    def reward_train(self) -> reward_nets.RewardNet:
+        return self._generator_reward
