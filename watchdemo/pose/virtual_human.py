@@ -91,7 +91,9 @@ NOMINAL_MOUNT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 def sample_subject(rng: np.random.Generator) -> Subject:
     """Draw a subject: adult arm lengths, a slightly crooked watch, a random heading and day."""
     tilt = rot_x(rng.normal(0.0, np.radians(8.0))) @ rot_y(rng.normal(0.0, np.radians(4.0)))
-    tilt = tilt @ rot_z(rng.normal(0.0, np.radians(4.0)))
+    # The strap keeps the watch from turning about its screen normal; that yaw goes straight into
+    # the heading found by calibration, so it stays small.
+    tilt = tilt @ rot_z(rng.normal(0.0, np.radians(2.0)))
     sensor = SensorProfile(
         gyro_bias=rng.normal(0.0, 0.01, 3),
         gyro_noise=rng.uniform(0.01, 0.04),
@@ -287,9 +289,13 @@ def chest_pose(rng: np.random.Generator) -> np.ndarray:
 
 
 def forward_pose(rng: np.random.Generator) -> np.ndarray:
-    """Arm stretched forward, screen up (calibration step 2); people aim a few degrees off."""
+    """Arm stretched forward, screen up (calibration step 2); people aim a few degrees off.
+
+    The aim error becomes the calibration's heading error, the largest error the pose model cannot
+    learn away: about 3 degrees (with the watch's own yaw on the wrist), so 1-2 cm at the wrist.
+    """
     return np.radians(
-        [rng.normal(0, 4), rng.normal(0, 5), rng.normal(0, 5), abs(rng.normal(5, 3)), rng.normal(85, 6)]
+        [rng.normal(0, 2.5), rng.normal(0, 5), rng.normal(0, 5), abs(rng.normal(5, 3)), rng.normal(85, 6)]
     )
 
 
