@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -14,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from watchdemo.cli import main
 from watchdemo.demos import protocol
@@ -75,6 +77,13 @@ def test_decoded_samples_equal_what_was_sent(tmp_path):
     assert data.metadata["accepted"] == 400 and sum(data.metadata["rejected"].values()) == 0
     assert data.metadata["clock_backwards"] == 0
     assert data.channels["/watch/imu"].messages == 400 and data.channels["/watch/imu"].schema == "watchdemo.WatchImu"
+    # A finalised file has a valid summary and index, as indexed MCAP readers (Foxglove) expect.
+    with open(tmp_path / "s.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        counts = reader.get_summary().statistics.channel_message_counts
+        decoded = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=["/watch/imu"])]
+    assert sorted(counts.values())[-2:] == [400, 400]
+    assert [d["gyro_x"] for d in decoded] == rows[:, protocol.IMU_INDEX["gyro_x"]].tolist()
 
 
 def test_every_malformed_kind_is_rejected_counted_and_kept_out(tmp_path):
