@@ -1,9 +1,98 @@
-"""Subcommands of this stage (filled in as the stage is built)."""
+"""Subcommand ``watchdemo demos build``: recorded sessions to demonstrations the learners load."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
+
+from watchdemo.errors import UserError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add this stage's subcommands to ``subparsers``."""
+    """Add ``demos`` and its subcommand ``build`` to ``subparsers``."""
+    demos = subparsers.add_parser(
+        "demos",
+        help="turn recorded sessions into demonstrations for the learners",
+        description="Demonstrations from recorded watch sessions.",
+    )
+    commands = demos.add_subparsers(dest="demos_command", metavar="SUBCOMMAND")
+    demos.set_defaults(func=lambda args: _missing(demos))
+    build = commands.add_parser(
+        "build",
+        help="segment sessions into demos, estimate the wrist path, retarget and replay them in the env",
+        description=(
+            "For each session: find the demos (from its /demo/events markers, else from the rests between "
+            "placements), estimate each demo's wrist path with the pose model (mean and MC-dropout spread), "
+            "place it in the robot's world with the session's placement, snap its goal onto the shelf board, "
+            "resample it to the env's control rate and horizon, and replay it in the env to get "
+            "observation-action pairs. Writes DEMOS/trajectories (imitation's format), DEMOS/demos.json (the "
+            "manifest) and DEMOS/demos.png (a 3-D plot); prints a table, then one JSON line: "
+            '{"demos", "replay_success", "wrist_error_cm" (with --truth), "goals"}.'
+        ),
+    )
+    build.add_argument("sessions", nargs="+", type=Path, metavar="S.mcap", help="recorded session files")
+    build.add_argument("--out", required=True, type=Path, metavar="DEMOS", help="folder to write the demonstrations to")
+    build.add_argument("--truth", type=Path, action="append", default=None, metavar="T.npz",
+                       help="the virtual watch's ground truth of a session (once per session, in order): "
+                       "reports the wrist path error against it")
+    build.add_argument("--model", type=Path, default=None, metavar="MODEL.pt",
+                       help="pose model (default: the one shipped with the package)")
+    build.add_argument("--mc-samples", type=_count, default=None, metavar="N",
+                       help="MC-dropout samples per datagram for the spread (default: 30; 0 switches dropout off)")
+    build.add_argument("--upper-arm", type=float, default=None, metavar="M",
+                       help="upper arm length for sessions whose metadata lacks it (default: 0.30)")
+    build.add_argument("--lower-arm", type=float, default=None, metavar="M",
+                       help="lower arm length for sessions whose metadata lacks it (default: 0.255)")
+    build.add_argument("--horizon", type=_count, default=None, metavar="STEPS",
+                       help="env episode length in control steps (default: the env's, 40); must match training")
+    build.add_argument("--no-plot", action="store_true", help="do not draw demos.png")
+    build.add_argument("--json", action="store_true", help="print only the JSON line (no table, no notes)")
+    build.set_defaults(func=_build)
+
+
+def _missing(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2
+
+
+def _count(text: str) -> int:
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a non-negative integer")
+    return int(text)
+
+
+def _build(args: argparse.Namespace) -> int:
+    from watchdemo.demos.dataset import DEFAULT_ARM_LENGTHS_M, DEFAULT_MC_SAMPLES, build_demos, summary_table
+    from watchdemo.pose.inference import PosePredictor
+
+    if args.truth is not None and len(args.truth) != len(args.sessions):
+        raise UserError(f"give --truth once per session: {len(args.sessions)} sessions, {len(args.truth)} truth files")
+    if args.out.exists() and not args.out.is_dir():
+        raise UserError(f"--out {args.out} exists and is not a folder")
+    arm_lengths = None
+    if args.upper_arm is not None or args.lower_arm is not None:
+        arm_lengths = (args.upper_arm or DEFAULT_ARM_LENGTHS_M[0], args.lower_arm or DEFAULT_ARM_LENGTHS_M[1])
+        if not all(0.05 <= v <= 1.0 for v in arm_lengths):
+            raise UserError("arm lengths must be between 0.05 and 1 m")
+    if args.horizon is not None and args.horizon < 10:
+        raise UserError("--horizon must be at least 10 control steps")
+    demo_set = build_demos(
+        args.sessions,
+        args.out,
+        args.truth,
+        predictor=PosePredictor.load(args.model),
+        env_kwargs=None if args.horizon is None else {"horizon": args.horizon},
+        mc_samples=DEFAULT_MC_SAMPLES if args.mc_samples is None else args.mc_samples,
+        arm_lengths_m=arm_lengths,
+        progress=not args.json,
+        plot=not args.no_plot,
+    )
+    if not args.json:
+        for note in demo_set.manifest["notes"]:
+            print(f"note: {note}", file=sys.stderr)
+        print(summary_table(demo_set))
+        print(f"wrote {args.out}/ (trajectories/, demos.json{'' if args.no_plot else ', demos.png'})", file=sys.stderr)
+    print(json.dumps(demo_set.summary()))
+    return 0

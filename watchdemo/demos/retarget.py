@@ -11,8 +11,9 @@ Steps, each one plain and stated in the demo's record (nothing is corrected sile
 4. Anchor: the robot starts every episode with the cube at the env's start position and must end
    at the goal, so the path's two ends are moved there, the offsets blended in smoothly over the
    demo (minimum-jerk weights); the size of both corrections is recorded.
-5. Time: resample to the env's control period; a demo longer than the episode allows is played
-   faster (the factor is recorded), so that every demo fits the fixed horizon.
+5. Time: resample to the env's control period, slower where the path is faster than the arm can
+   follow, faster where it is longer than the episode allows (the factor is recorded), so that
+   every demo fits the fixed horizon with time to release the cube and let it settle.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
 from watchdemo.demos.placement import Placement
+from watchdemo.envs.controllers import CARRY_CLEARANCE
 from watchdemo.envs.goals import (
     BOARD_TOPS,
     CUBE_HALF,
@@ -42,6 +44,30 @@ BOARD_TOLERANCE_M = 0.10
 FRONT_TOLERANCE_M = 0.08
 #: The last part of a demo averaged for where the wrist came to rest.
 REST_AVERAGE_S = 0.1
+#: Control steps kept free after the release, so the cube can fall and settle before the horizon.
+SETTLE_STEPS = 6
+#: Fraction of the env's top speed a retargeted path may ask for (the rest is tracking margin).
+SPEED_MARGIN = 0.9
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvTiming:
+    """What retargeting needs to know of the env: control period, horizon and travel per step."""
+
+    period_s: float
+    horizon: int
+    step_length_m: float
+
+    @classmethod
+    def of(cls, env) -> EnvTiming:
+        """The timing of a ShelfPlace env (flattened or not)."""
+        base = env.unwrapped
+        return cls(period_s=float(base.dt), horizon=int(base.horizon), step_length_m=float(base.step_length))
+
+    @property
+    def max_motion_steps(self) -> int:
+        """Control steps a demo's motion may take, leaving :data:`SETTLE_STEPS` after the release."""
+        return self.horizon - SETTLE_STEPS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,18 +128,27 @@ def smooth_path(times_s: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np
     return grid, sosfiltfilt(sos, regular, axis=0, padtype="constant")
 
 
-def resample(times_s: np.ndarray, points: np.ndarray, period_s: float, max_steps: int) -> tuple[np.ndarray, float]:
-    """Points at ``period_s`` from the first to the last, ``(T + 1, 3)`` with ``T <= max_steps``.
+def resample(times_s: np.ndarray, points: np.ndarray, timing: EnvTiming) -> tuple[np.ndarray, float]:
+    """Points at the env's control period from the first to the last: ``(T + 1, 3)``.
 
-    Returns the points and the speed-up that made the path fit (1.0 when it fitted as it was).
+    The path keeps its demonstrated timing where the arm can follow it: it is slowed down where
+    it would ask for more than :data:`SPEED_MARGIN` of the top speed on any axis, and sped up where
+    it would not fit in :attr:`EnvTiming.max_motion_steps`. Returns the points and the time scale
+    (demonstrated duration over replayed duration; 1.0 when played as shown).
     """
     duration = float(times_s[-1] - times_s[0])
-    steps = max(int(round(duration / period_s)), 1)
-    scale = 1.0
-    if steps > max_steps:
-        scale, steps = steps / max_steps, max_steps
+    axis_speed = np.abs(np.diff(points, axis=0)).max(initial=0.0) / max(float(np.min(np.diff(times_s))), 1e-6)
+    allowed = SPEED_MARGIN * timing.step_length_m / timing.period_s
+    replayed = duration * max(1.0, axis_speed / allowed)
+    steps = int(np.clip(np.ceil(replayed / timing.period_s - 1e-9), 1, timing.max_motion_steps))
     grid = np.linspace(times_s[0], times_s[-1], steps + 1)
-    return np.stack([np.interp(grid, times_s, points[:, k]) for k in range(3)], axis=1), scale
+    resampled = np.stack([np.interp(grid, times_s, points[:, k]) for k in range(3)], axis=1)
+    return resampled, duration / (steps * timing.period_s)
+
+
+def release_point(goal: np.ndarray) -> np.ndarray:
+    """Where the tool lets go of the cube for ``goal``: just above it, so the cube is set down, not pushed."""
+    return np.asarray(goal, dtype=float) + np.array([0.0, 0.0, CARRY_CLEARANCE])
 
 
 def anchor(path: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -128,8 +163,7 @@ def retarget(
     wrist_body: np.ndarray,
     placement: Placement,
     start_world: np.ndarray,
-    period_s: float,
-    max_steps: int,
+    timing: EnvTiming,
     goal: np.ndarray | None = None,
 ) -> RetargetedPath | None:
     """Retarget one demo (see the module docstring); None if it does not end on a shelf board.
@@ -139,8 +173,7 @@ def retarget(
         wrist_body: ``(K, 3)`` wrist positions, body frame (the pose model's mean).
         placement: where the person stood.
         start_world: where the env's episodes start the tool point.
-        period_s: the env's control period.
-        max_steps: the most control steps of motion the episode has room for.
+        timing: the env's control period, horizon and speed limit.
         goal: the demo's goal when the markers state it; found from the rest otherwise.
     """
     world = placement.body_to_world(wrist_body)
@@ -150,13 +183,14 @@ def retarget(
         if goal is None:
             return None
     goal = np.asarray(goal, dtype=float)
-    path, scale = resample(grid, smooth, period_s, max_steps)
+    path, scale = resample(grid, smooth, timing)
     wrist_world = np.stack([np.interp(times_s - times_s[0], grid, smooth[:, k]) for k in range(3)], axis=1)
+    start, end = np.asarray(start_world, dtype=float), release_point(goal)
     return RetargetedPath(
-        path=anchor(path, np.asarray(start_world, dtype=float), goal),
+        path=anchor(path, start, end),
         goal=goal,
         wrist_world=wrist_world,
-        start_correction_m=float(np.linalg.norm(start_world - path[0])),
-        goal_correction_m=float(np.linalg.norm(goal - path[-1])),
+        start_correction_m=float(np.linalg.norm(start - path[0])),
+        goal_correction_m=float(np.linalg.norm(end - path[-1])),
         time_scale=scale,
     )

@@ -39,8 +39,10 @@ MIN_HOLD_S = 0.25
 SAME_PLACE_M = 0.10
 #: A demo is extended this far into the holds around it, so it starts and ends at rest.
 MARGIN_S = 0.1
-#: Demos shorter than this are rejected as accidental twitches.
+#: Demos shorter than this are rejected as accidental twitches ...
 MIN_DEMO_S = 0.5
+#: ... and longer ones as something other than one placement.
+MAX_DEMO_S = 10.0
 #: Watch-clock gaps up to this long are interpolated over; longer ones split the session.
 MAX_GAP_S = 0.25
 
@@ -70,11 +72,16 @@ class Segmentation:
 
 
 def watch_time_s(fields: np.ndarray) -> np.ndarray:
-    """Seconds of the watch's wall clock at each datagram, continuous across midnight."""
+    """Seconds of the watch's wall clock at each datagram, continuous across midnight.
+
+    Times that span more than half a day must wrap midnight (sessions are far shorter), so then
+    the morning's times are moved a day on; this holds whatever order the datagrams came in.
+    """
     clock = np.asarray(fields, dtype=np.float64)[:, _CLOCK]
     seconds = clock[:, 0] * 3600.0 + clock[:, 1] * 60.0 + clock[:, 2] + clock[:, 3] * 1e-9
-    wraps = np.concatenate([[0.0], np.cumsum(np.diff(seconds) < -43200.0)])
-    return seconds + 86400.0 * wraps
+    if len(seconds) and seconds.max() - seconds.min() > 43200.0:
+        seconds = seconds + 86400.0 * (seconds < 43200.0)
+    return seconds
 
 
 def time_order(fields: np.ndarray) -> np.ndarray:
@@ -169,6 +176,8 @@ def segment_by_motion(
         return Segmentation([], ["no rests found in the motion: is this a shelf-placement session?"])
     positions = placement.body_to_world(np.stack([_hold_position(wrist_at, a, b) for a, b in holds]))
     at_start = _start_place(positions)
+    if at_start.sum() < 2:
+        return Segmentation([], ["the person never came back to one place to rest: no start position, no demos"])
     segments: list[Segment] = []
     leave = None  # index of the start hold the current excursion left from
     for index, (a, b) in enumerate(holds):
@@ -189,7 +198,7 @@ def segment_by_motion(
 
 
 def check_segments(segmentation: Segmentation, times_s: np.ndarray) -> Segmentation:
-    """Drop demos that are too short or span a long gap in the data, each with a note."""
+    """Drop demos that are too short, too long or span a long gap in the data, each with a note."""
     gap_rows = gaps(times_s)
     kept: list[Segment] = []
     notes = list(segmentation.notes)
@@ -199,6 +208,8 @@ def check_segments(segmentation: Segmentation, times_s: np.ndarray) -> Segmentat
         crossing = gap_rows[(gap_rows > segment.start) & (gap_rows < segment.stop)]
         if duration < MIN_DEMO_S:
             notes.append(f"demo at {begin:.1f} s lasts only {duration:.2f} s (< {MIN_DEMO_S} s): skipped")
+        elif duration > MAX_DEMO_S:
+            notes.append(f"demo at {begin:.1f} s lasts {duration:.1f} s (> {MAX_DEMO_S} s), longer than one placement: skipped")
         elif len(crossing):
             lost = float(np.max(times_s[crossing] - times_s[crossing - 1]))
             notes.append(f"demo at {begin:.1f} s has a {lost:.2f} s gap in the data (datagrams lost): skipped")

@@ -1,0 +1,413 @@
+"""The demonstration set: recorded sessions in, ``imitation`` trajectories and a manifest out.
+
+:func:`build_demos` runs the whole stage for each session: read it, calibrate, find the demos
+(:mod:`~watchdemo.demos.segment`), estimate the wrist path of each with the pose model (batched,
+with MC dropout for its spread; the model's window reaches back before the demo, so its memory is
+filled when the demo starts), retarget it into the env (:mod:`~watchdemo.demos.retarget`) and
+replay it there (:mod:`~watchdemo.demos.replay`). The result is a :class:`DemoSet`; on disk it is a
+folder with
+
+- ``trajectories/``: the replayed episodes, :func:`imitation.data.serialize.save` format, with the
+  env's flattened observations (layout named in the manifest);
+- ``demos.json``: the manifest, per demo its goal, source session and rows, wrist path in the
+  world frame, retargeted path, corrections, replay outcome and (with ground truth) wrist error;
+- ``demos.png``: the demos on the shelf in 3-D.
+
+:func:`load_demos` reads such a folder back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from watchdemo.demos import segment
+from watchdemo.demos.retarget import EnvTiming, retarget
+from watchdemo.errors import UserError
+
+MANIFEST = "demos.json"
+TRAJECTORIES = "trajectories"
+PLOT = "demos.png"
+FORMAT = "watchdemo-demos-1"
+#: MC-dropout samples per datagram for a demo's wrist path and its spread.
+DEFAULT_MC_SAMPLES = 30
+#: Arm lengths assumed when a session does not state them (adult averages), metres; always noted.
+DEFAULT_ARM_LENGTHS_M = (0.30, 0.255)
+#: Flattened observation layout of the env (``FlattenObservation`` orders the Dict keys by name).
+OBSERVATION_LAYOUT = (
+    *(f"achieved_goal_{a}" for a in "xyz"),
+    *(f"desired_goal_{a}" for a in "xyz"),
+    *(f"tool_{a}" for a in "xyz"),
+    *(f"tool_velocity_{a}" for a in "xyz"),
+    *(f"cube_velocity_{a}" for a in "xyz"),
+    "released",
+    "elapsed_fraction",
+)
+#: Demos whose wrist samples are multimodal more often than this are flagged.
+MULTIMODAL_WARN_FRACTION = 0.2
+
+
+@dataclasses.dataclass
+class DemoSet:
+    """Demonstrations ready for the learners.
+
+    Attributes:
+        trajectories: one replayed episode per demo (``TrajectoryWithRew``), in manifest order.
+        manifest: the ``demos.json`` contents: ``demos`` (one dict per demo), ``env``,
+            ``observation_layout``, ``sessions``, ``notes``.
+    """
+
+    trajectories: list[Any]
+    manifest: dict[str, Any]
+
+    @property
+    def demos(self) -> list[dict[str, Any]]:
+        """The per-demo records of the manifest."""
+        return self.manifest["demos"]
+
+    @property
+    def goals(self) -> np.ndarray:
+        """``(N, 3)`` the goal of each demo."""
+        return np.array([d["goal"] for d in self.demos], dtype=float).reshape(-1, 3)
+
+    def successful(self) -> list[Any]:
+        """The trajectories whose replay placed the cube (what learners should imitate)."""
+        return [t for t, d in zip(self.trajectories, self.demos) if d["replay_success"]]
+
+    def summary(self) -> dict[str, Any]:
+        """The figures ``demos build`` prints last, as one JSON-able dict."""
+        errors = [d["wrist_error_cm"] for d in self.demos if d.get("wrist_error_cm") is not None]
+        result: dict[str, Any] = {
+            "demos": len(self.demos),
+            "replay_success": sum(bool(d["replay_success"]) for d in self.demos),
+        }
+        if errors:
+            result["wrist_error_cm"] = round(float(np.mean(errors)), 2)
+        result["goals"] = [[round(v, 4) for v in g] for g in self.goals.tolist()]
+        return result
+
+
+def build_demos(
+    session_paths: Sequence[str | os.PathLike],
+    out_dir: str | os.PathLike | None,
+    truth_paths: Sequence[str | os.PathLike] | None = None,
+    *,
+    predictor: Any = None,
+    env_kwargs: dict[str, Any] | None = None,
+    mc_samples: int = DEFAULT_MC_SAMPLES,
+    arm_lengths_m: tuple[float, float] | None = None,
+    progress: bool = False,
+    plot: bool = True,
+) -> DemoSet:
+    """Turn recorded sessions into replayed demonstrations (see the module docstring).
+
+    Args:
+        session_paths: MCAP session files.
+        out_dir: folder to write the set to (created), or None to only return it.
+        truth_paths: the virtual watch's ground truth ``.npz`` for each session (or None for
+            none); the wrist paths are then compared with the truth.
+        predictor: a :class:`~watchdemo.pose.inference.PosePredictor`; default: the shipped model.
+        env_kwargs: arguments of :func:`watchdemo.envs.make_env` for the replay env (its horizon,
+            control rate and speed must match the learners' env).
+        mc_samples: MC-dropout samples per datagram.
+        arm_lengths_m: upper and lower arm length for sessions whose metadata lacks them.
+        progress: show a progress bar over the demos.
+        plot: write ``demos.png``.
+
+    Raises:
+        UserError: a session is unreadable, uncalibrated, from the wrong arm, or holds no demos.
+    """
+    from tqdm.auto import tqdm
+
+    from watchdemo.demos.replay import replay
+    from watchdemo.envs import make_env
+    from watchdemo.envs.goals import START_POSITION
+    from watchdemo.pose.inference import PosePredictor
+
+    if not session_paths:
+        raise UserError("no session files given")
+    truth_list = list(truth_paths) if truth_paths is not None else [None] * len(session_paths)
+    if len(truth_list) != len(session_paths):
+        raise UserError(f"got {len(truth_list)} truth files for {len(session_paths)} sessions: give one per session")
+    predictor = predictor or PosePredictor.load()
+    env_kwargs = {"goals": "demo", **(env_kwargs or {})}
+    env = make_env(flatten=True, **env_kwargs)
+    timing = EnvTiming.of(env)
+
+    trajectories: list[Any] = []
+    records: list[dict[str, Any]] = []
+    notes: list[str] = []
+    sessions: list[dict[str, Any]] = []
+    for path, truth_path in zip(session_paths, truth_list):
+        found = _session_demos(Path(path), predictor, mc_samples, arm_lengths_m, timing, START_POSITION)
+        truth = _Truth.load(truth_path) if truth_path is not None else None
+        notes += [f"{Path(path).name}: {note}" for note in found.notes]
+        sessions.append({"path": str(path), "truth": None if truth_path is None else str(truth_path), **found.info})
+        for demo in tqdm(found.demos, desc=f"replaying {Path(path).name}", disable=not progress, leave=False):
+            result = replay(env, demo.pop("_path"), np.asarray(demo["goal"]))
+            if truth is not None:
+                demo["wrist_error_cm"] = truth.wrist_error_cm(demo.pop("_clock"), np.asarray(demo["wrist_world"]))
+            else:
+                demo.pop("_clock")
+            demo.update(
+                index=len(records),
+                replay_success=result.success,
+                placement_error_m=round(result.placement_error_m, 5),
+                collision=result.collision,
+                tracking_error_m=round(result.tracking_error_m, 4),
+                tool_path_world=np.round(result.tool_path, 4).tolist(),
+            )
+            records.append(demo)
+            trajectories.append(result.trajectory)
+    env.close()
+    if not records:
+        raise UserError("no demonstrations found in " + ", ".join(str(p) for p in session_paths) + "; " + "; ".join(notes))
+    manifest = {
+        "format": FORMAT,
+        "env": {"id": "watchdemo/ShelfPlace-v0", **env_kwargs, "horizon": timing.horizon, "dt": timing.period_s},
+        "observation_layout": list(OBSERVATION_LAYOUT),
+        "sessions": sessions,
+        "notes": notes,
+        "demos": records,
+    }
+    demo_set = DemoSet(trajectories, manifest)
+    if out_dir is not None:
+        save_demos(demo_set, out_dir, plot=plot)
+    return demo_set
+
+
+def save_demos(demo_set: DemoSet, out_dir: str | os.PathLike, plot: bool = True) -> None:
+    """Write a :class:`DemoSet` to ``out_dir``: trajectories, manifest and (optionally) the plot."""
+    from imitation.data import serialize
+
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        serialize.save(out / TRAJECTORIES, demo_set.trajectories)
+        (out / MANIFEST).write_text(json.dumps(demo_set.manifest, indent=1))
+    except OSError as error:
+        raise UserError(f"cannot write the demos to {out}: {error.strerror or error}") from None
+    if plot:
+        plot_demos(demo_set, out / PLOT)
+
+
+def load_demos(out_dir: str | os.PathLike) -> DemoSet:
+    """Read a folder written by :func:`build_demos`."""
+    from imitation.data import serialize
+
+    out = Path(out_dir)
+    manifest_path = out / MANIFEST
+    if not manifest_path.is_file() or not (out / TRAJECTORIES).is_dir():
+        raise UserError(f"{out}: not a demos folder (no {MANIFEST} and {TRAJECTORIES}/); build one with `watchdemo demos build`")
+    manifest = json.loads(manifest_path.read_text())
+    if manifest.get("format") != FORMAT:
+        raise UserError(f"{manifest_path}: unknown format {manifest.get('format')!r}, expected {FORMAT!r}")
+    trajectories = list(serialize.load_with_rewards(out / TRAJECTORIES))
+    if len(trajectories) != len(manifest["demos"]):
+        raise UserError(f"{out}: {len(trajectories)} trajectories but {len(manifest['demos'])} demos in {MANIFEST}")
+    return DemoSet(trajectories, manifest)
+
+
+def summary_table(demo_set: DemoSet) -> str:
+    """A plain-text table of the demos: goal, duration, corrections, replay outcome, wrist error."""
+    header = f"{'demo':>4}  {'goal x,y,z (m)':<20} {'secs':>5} {'spread':>7} {'start/goal fix':>14} {'speed':>5}  {'replay':<9} {'error':>7} {'vs truth':>8}"
+    lines = [header, "-" * len(header)]
+    for d in demo_set.demos:
+        goal = ",".join(f"{v:.3f}" for v in d["goal"])
+        outcome = "ok" if d["replay_success"] else ("collision" if d["collision"] else "missed")
+        truth = f"{d['wrist_error_cm']:.1f} cm" if d.get("wrist_error_cm") is not None else "-"
+        lines.append(
+            f"{d['index']:>4}  {goal:<20} {d['duration_s']:>5.2f} {100 * d['wrist_spread_m']:>5.1f}cm "
+            f"{100 * d['start_correction_m']:>5.1f}/{100 * d['goal_correction_m']:<4.1f}cm "
+            f"{d['time_scale']:>5.2f}  {outcome:<9} {100 * d['placement_error_m']:>5.1f}cm {truth:>8}"
+        )
+    return "\n".join(lines)
+
+
+def plot_demos(demo_set: DemoSet, path: str | os.PathLike) -> None:
+    """Draw the shelf boards, each demo's wrist path and replayed tool path, and the goals, in 3-D."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from watchdemo.envs import goals as shelf
+
+    figure = plt.figure(figsize=(8, 6.5))
+    axes = figure.add_subplot(projection="3d")
+    x0, x1, w = shelf.SHELF_FRONT_X, shelf.SHELF_BACK_X, shelf.SHELF_HALF_WIDTH
+    boards = [[(x0, -w, z), (x1, -w, z), (x1, w, z), (x0, w, z)] for z in shelf.BOARD_TOPS]
+    axes.add_collection3d(Poly3DCollection(boards, facecolor="burlywood", edgecolor="saddlebrown", alpha=0.35))
+    colours = plt.colormaps["tab10"]
+    for d in demo_set.demos:
+        colour = colours(d["index"] % 10)
+        wrist = np.asarray(d["wrist_world"])
+        tool = np.asarray(d["tool_path_world"])
+        axes.plot(*wrist.T, color=colour, alpha=0.45, linestyle="--", linewidth=1)
+        axes.plot(*tool.T, color=colour, linewidth=2, label=f"demo {d['index']} ({'ok' if d['replay_success'] else 'failed'})")
+        axes.scatter(*np.asarray(d["goal"]), color=colour, marker="s", s=40, edgecolor="black")
+    axes.scatter(*shelf.START_POSITION, color="black", marker="o", s=40, label="start")
+    axes.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", xlim=(0.1, 0.7), ylim=(-0.3, 0.3), zlim=(0.0, 0.6))
+    axes.set_title("demonstrations: wrist paths (dashed) and replayed tool paths")
+    axes.legend(loc="upper left", fontsize=7)
+    axes.view_init(elev=20, azim=-125)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+# -- one session ---------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class _SessionDemos:
+    demos: list[dict[str, Any]]
+    notes: list[str]
+    info: dict[str, Any]
+
+
+def _session_demos(
+    path: Path,
+    predictor: Any,
+    mc_samples: int,
+    arm_lengths_m: tuple[float, float] | None,
+    timing: EnvTiming,
+    start_world: np.ndarray,
+) -> _SessionDemos:
+    """Find, pose and retarget the demos of one session (replay is the caller's)."""
+    from watchdemo.demos.session_io import read_session
+    from watchdemo.pose.calibration import calibrate
+
+    session = read_session(path)
+    notes: list[str] = []
+    if len(session.fields) < 100:
+        raise UserError(f"{path}: only {len(session.fields)} IMU datagrams: nothing to build demos from")
+    _check_arm(path, session.metadata)
+    upper, lower = _arm_lengths(session.metadata, arm_lengths_m, notes)
+    order = segment.time_order(session.fields)
+    if len(order) < len(session.fields):
+        notes.append(f"{len(session.fields) - len(order)} duplicate datagrams dropped, reordered by the watch clock")
+    fields = session.fields[order]
+    times = segment.watch_time_s(fields)
+    try:
+        calibration = calibrate(fields)
+    except UserError as error:
+        raise UserError(f"{path}: {error}") from None
+    if calibration.source != "watch":
+        notes.append("the watch sent no calibration: estimated from the holds at the start of the recording")
+    features = predictor.features(fields, upper, lower, calibration)
+    # The model's windows do not reach back across a long gap in the data.
+    sequence_start = np.zeros(len(fields), dtype=np.int64)
+    for row in segment.gaps(times):
+        sequence_start[row:] = row
+
+    def predict(rows: np.ndarray, samples: int):
+        return predictor.predict_rows(features, sequence_start, upper, lower, samples, rows=np.asarray(rows))
+
+    segmentation = _segments(session, order, fields, times, lambda rows: predict(rows, 0).wrist_mean)
+    segmentation = segment.check_segments(segmentation, times)
+    notes += segmentation.notes
+    demos = []
+    for seg in segmentation.segments:
+        rows = np.arange(seg.start, seg.stop)
+        pose = predict(rows, mc_samples)
+        path_found = retarget(times[rows], pose.wrist_mean, session.placement, start_world, timing, seg.goal)
+        begin = times[seg.start] - times[0]
+        if path_found is None:
+            notes.append(f"demo at {begin:.1f} s does not end on a shelf board: skipped")
+            continue
+        multimodal = float(np.mean(pose.multimodal))
+        if multimodal > MULTIMODAL_WARN_FRACTION:
+            notes.append(f"demo at {begin:.1f} s: the pose model was unsure between two arm poses {100 * multimodal:.0f}% of the time")
+        demos.append(
+            {
+                "session": str(path),
+                "rows": [int(order[seg.start]), int(order[seg.stop - 1]) + 1],
+                "segment_source": seg.source,
+                "goal_source": "markers" if seg.goal is not None else "rest",
+                "start_s": round(float(begin), 3),
+                "duration_s": round(float(times[seg.stop - 1] - times[seg.start]), 3),
+                "goal": np.round(path_found.goal, 4).tolist(),
+                "wrist_world": np.round(path_found.wrist_world, 4).tolist(),
+                "wrist_spread_m": round(float(np.mean(pose.wrist_spread)), 4),
+                "multimodal_fraction": round(multimodal, 3),
+                "path_world": np.round(path_found.path, 4).tolist(),
+                "start_correction_m": round(path_found.start_correction_m, 4),
+                "goal_correction_m": round(path_found.goal_correction_m, 4),
+                "time_scale": round(path_found.time_scale, 3),
+                "_path": path_found.path,
+                "_clock": times[rows],
+            }
+        )
+    info = {
+        "placement": session.placement.to_dict(),
+        "arm_lengths_m": [upper, lower],
+        "calibration": calibration.source,
+        "datagrams": int(len(fields)),
+        "seconds": round(float(times[-1] - times[0]), 2),
+        "complete": bool(session.complete),
+    }
+    return _SessionDemos(demos, notes, info)
+
+
+def _segments(session: Any, order: np.ndarray, fields: np.ndarray, times: np.ndarray, wrist_at) -> segment.Segmentation:
+    """Segment by the session's markers when it has start/stop markers, else by its motion."""
+    events = sorted((e for e in session.events if e.get("kind") in ("start", "stop", "discard")), key=lambda e: e["t_ns"])
+    if any(e["kind"] == "start" for e in events):
+        receive = np.maximum.accumulate(session.receive_time_ns[order])
+        rows = np.clip(np.searchsorted(receive, [e["t_ns"] for e in events]), 0, len(fields) - 1)
+        return segment.segment_by_events(events, rows, len(fields))
+    calibrated = np.flatnonzero(fields[:, segment.IMU_INDEX["chest_pressure"]] != 0.0)
+    first_row = int(calibrated[0]) if len(calibrated) else 0
+    return segment.segment_by_motion(fields, times, wrist_at, session.placement, first_row)
+
+
+def _check_arm(path: Path, metadata: dict[str, Any]) -> None:
+    if metadata.get("handedness") == "right":
+        raise UserError(
+            f"{path}: the session metadata says handedness 'right' (watch on the right wrist), but the pose "
+            "model knows the left arm only: record with the watch on the left wrist"
+        )
+
+
+def _arm_lengths(metadata: dict[str, Any], given: tuple[float, float] | None, notes: list[str]) -> tuple[float, float]:
+    upper, lower = metadata.get("upper_arm_m"), metadata.get("lower_arm_m")
+    if upper is not None and lower is not None:
+        return float(upper), float(lower)
+    upper, lower = given or DEFAULT_ARM_LENGTHS_M
+    source = "as given" if given else "adult averages; record with --upper-arm/--lower-arm"
+    notes.append(f"the session does not state arm lengths: using {upper:.3f} and {lower:.3f} m ({source})")
+    return float(upper), float(lower)
+
+
+class _Truth:
+    """The virtual watch's ground truth of a session, looked up by the watch clock."""
+
+    def __init__(self, clock_s: np.ndarray, wrist_world: np.ndarray):
+        order = np.argsort(clock_s)
+        self.clock_s, self.wrist_world = clock_s[order], wrist_world[order]
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> _Truth:
+        try:
+            with np.load(path) as data:
+                clock = np.zeros((len(data["watch_clock"]), segment.IMU_INDEX["nano"] + 1))
+                clock[:, 1:5] = data["watch_clock"]
+                return cls(segment.watch_time_s(clock.astype(np.float32)), np.asarray(data["wrist_world"]))
+        except (OSError, KeyError, ValueError) as error:
+            raise UserError(f"{path}: not a virtual-watch truth file ({error})") from None
+
+    def wrist_error_cm(self, clock_s: np.ndarray, wrist_world: np.ndarray) -> float | None:
+        """Mean distance (cm) from estimated wrist positions to the truth at the same datagrams."""
+        index = np.clip(np.searchsorted(self.clock_s, clock_s), 0, len(self.clock_s) - 1)
+        matched = np.abs(self.clock_s[index] - clock_s) < 1e-6
+        if not matched.any():
+            return None
+        error = np.linalg.norm(wrist_world[matched] - self.wrist_world[index[matched]], axis=1)
+        return round(100.0 * float(error.mean()), 2)
