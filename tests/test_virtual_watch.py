@@ -108,10 +108,11 @@ def test_watch_cli_single_goal(tmp_path, free_udp_port):
         (["--goal", "0.4,0,0.2", "--goals", "demo"], "not both"),
         (["--to", "no-such-host.invalid:46000"], "cannot resolve"),
         (["--truth", "/nonexistent-dir/t.npz"], "does not exist"),
+        (["--goals", "demo", "--seconds", "5"], "length follows its goals"),
     ],
 )
 def test_watch_user_errors_are_one_line(capsys, args, message):
-    assert main(["watch", "--seconds", "1", "--quiet", *args]) == 2
+    assert main(["watch", "--quiet", *args]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
 

@@ -182,8 +182,8 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
                         help="a shelf goal in the env world frame, metres (repeat for several; implies --task shelf)")
     parser.add_argument("--goals", default=None, metavar="SET",
                         help="a named goal set, e.g. demo (implies --task shelf)")
-    parser.add_argument("--seconds", type=positive, default=60.0, metavar="SEC",
-                        help="length of the random motion (default: %(default)s)")
+    parser.add_argument("--seconds", type=positive, default=None, metavar="SEC",
+                        help="length of the random motion (default: 60); a shelf task's length follows its goals")
     parser.add_argument("--seed", type=int, default=0, help="seed of the simulated person and motion (default: %(default)s)")
     parser.add_argument("--loss", type=probability, default=0.0, metavar="P",
                         help="drop each IMU datagram with probability P (default: %(default)s)")
@@ -208,6 +208,8 @@ def _watch_goals(args: argparse.Namespace):
         return None
     if args.motion == "random":
         raise UserError("--motion random takes no --goal or --goals")
+    if args.seconds is not None:
+        raise UserError("--seconds sets the length of random motion; a shelf task's length follows its goals")
     if args.goal is not None and args.goals is not None:
         raise UserError("give either --goal X,Y,Z or --goals SET, not both")
     if args.goals is not None:
