@@ -40,8 +40,8 @@ SMOOTH_RATE_HZ = 100.0
 SMOOTH_CUTOFF_HZ = 3.0
 #: A rest counts as on a board when it is this close to the board's goal height ...
 BOARD_TOLERANCE_M = 0.10
-#: ... and no further than this in front of the shelf.
-FRONT_TOLERANCE_M = 0.08
+#: ... and no further than this in front of the shelf or beyond its sides.
+SHELF_TOLERANCE_M = 0.08
 #: The last part of a demo averaged for where the wrist came to rest.
 REST_AVERAGE_S = 0.1
 #: Control steps kept free after the release, so the cube can fall and settle before the horizon.
@@ -102,7 +102,7 @@ def snap_goal(point_world: np.ndarray) -> np.ndarray | None:
     heights = np.asarray(BOARD_TOPS) + CUBE_HALF
     board = int(np.argmin(np.abs(heights - z)))
     inside = SHELF_HALF_WIDTH - PANEL_THICKNESS - CUBE_HALF
-    on_shelf = SHELF_FRONT_X - FRONT_TOLERANCE_M <= x <= SHELF_BACK_X and abs(y) <= SHELF_HALF_WIDTH
+    on_shelf = SHELF_FRONT_X - SHELF_TOLERANCE_M <= x <= SHELF_BACK_X and abs(y) <= SHELF_HALF_WIDTH + SHELF_TOLERANCE_M
     if abs(heights[board] - z) > BOARD_TOLERANCE_M or not on_shelf:
         return None
     return np.array(
