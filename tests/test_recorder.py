@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -20,7 +21,7 @@ from mcap.reader import make_reader
 from watchdemo.cli import main
 from watchdemo.demos import protocol
 from watchdemo.demos.placement import Placement
-from watchdemo.demos.recorder import Recorder
+from watchdemo.demos.recorder import Recorder, RecorderStatus, StatusPrinter
 from watchdemo.demos.session_io import read_session
 from watchdemo.errors import UserError
 
@@ -260,3 +261,46 @@ def test_record_cli_writes_subject_and_placement_metadata(tmp_path, free_udp_por
     assert data.metadata["handedness"] == "left"
     assert data.placement == Placement(shoulder=(0.3, -0.1, 0.5), facing_rad=math.pi / 2, scale=1.1, offset=(0, 0, 0.05))
     assert data.metadata["imu_port"] == free_udp_port and os.path.getsize(out) > 0
+
+
+def make_status(elapsed_s: float, **changes) -> RecorderStatus:
+    values = dict(elapsed_s=elapsed_s, rate_hz=84.2, accepted=1000, rejected={"size": 2, "dt": 0, "nonfinite": 1},
+                  clock_backwards=0, audio_datagrams=0, calibrated=True)
+    return RecorderStatus(**{**values, **changes})
+
+
+def test_status_line_names_rate_counts_reasons_and_calibration():
+    line = make_status(12.0).line()
+    assert "84.2 Hz" in line and "accepted 1000" in line and "rejected 3 (size 2, nonfinite 1)" in line
+    assert " calibrated" in line and "clock" not in line
+    assert "not calibrated" in make_status(1.0, calibrated=False).line()
+    assert "clock backwards 4" in make_status(1.0, clock_backwards=4).line()
+
+
+def test_status_printer_updates_in_place_on_a_terminal_and_prints_lines_otherwise():
+    plain = io.StringIO()
+    printer = StatusPrinter(plain, every_s=5.0)
+    for t in np.arange(0.5, 12.0, 0.5):
+        printer(make_status(t))
+    printer.finish()
+    assert plain.getvalue().count("\n") == 3 and "\r" not in plain.getvalue()  # at 0.5, 5.5 and 10.5 s
+    controller, terminal = os.openpty()
+    with os.fdopen(terminal, "w") as tty:
+        printer = StatusPrinter(tty)
+        for t in (0.5, 1.0, 1.5):
+            printer(make_status(t))
+        printer.finish()
+    written = os.read(controller, 10000).decode()
+    os.close(controller)
+    assert written.count("\r") >= 3 and written.rstrip("\r\n").count("\n") == 0
+
+
+def test_quiet_recorder_prints_only_its_first_and_last_line(tmp_path, free_udp_port):
+    result = subprocess.run(
+        [*WATCHDEMO, "record", "--out", str(tmp_path / "s.mcap"), "--port", str(free_udp_port), "--quiet",
+         "--duration", "1.2"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert result.returncode == 0
+    lines = result.stderr.splitlines()
+    assert len(lines) == 2 and "listening on" in lines[0] and lines[1].startswith("wrote ")
