@@ -199,9 +199,7 @@ class Recorder:
         status = self.status()
         if not self._closed:
             self._closed = True
-            self._writer.write_json(
-                sio.TOPIC_STATUS, sio.STATUS_SCHEMA_NAME, sio.STATUS_SCHEMA, time.time_ns(), status.counters()
-            )
+            self._write_status(status)
             ended = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
             self._writer.update_metadata({**status.counters(), "ended_utc": ended})
             self._writer.close()
@@ -221,9 +219,13 @@ class Recorder:
         while len(self._rate_window) > 2 and now - self._rate_window[1][0] >= 2.0:
             self._rate_window.popleft()
         status = self.status()
-        self._writer.write_json(sio.TOPIC_STATUS, sio.STATUS_SCHEMA_NAME, sio.STATUS_SCHEMA, time.time_ns(), status.counters())
+        self._write_status(status)
         self._writer.flush()
         return status
+
+    def _write_status(self, status: RecorderStatus) -> None:
+        counters = status.counters()
+        self._writer.write_json(sio.TOPIC_STATUS, sio.STATUS_SCHEMA_NAME, sio.STATUS_SCHEMA, time.time_ns(), counters)
 
     def _on_imu(self, sock: socket.socket) -> None:
         for datagram in _drain(sock):
@@ -290,7 +292,9 @@ def _bind_udp(host: str, port: int, what: str) -> socket.socket:
     except OSError as error:
         sock.close()
         if error.errno == errno.EADDRINUSE:
-            raise UserError(f"{what} port {port} on {host} is already in use; stop the other program or choose another port") from None
+            raise UserError(
+                f"{what} port {port} on {host} is already in use; stop the other program or choose another port"
+            ) from None
         raise UserError(f"cannot listen for {what} on {host}:{port}: {error.strerror or error}") from None
     sock.setblocking(False)
     return sock
