@@ -42,9 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     build.add_argument("--mc-samples", type=_count, default=None, metavar="N",
                        help="MC-dropout samples per datagram for the spread (default: 30; 0 switches dropout off)")
     build.add_argument("--upper-arm", type=float, default=None, metavar="M",
-                       help="upper arm length for sessions whose metadata lacks it (default: 0.30)")
+                       help="upper arm length for sessions whose metadata lacks it (default: an adult average)")
     build.add_argument("--lower-arm", type=float, default=None, metavar="M",
-                       help="lower arm length for sessions whose metadata lacks it (default: 0.255)")
+                       help="lower arm length for sessions whose metadata lacks it (default: an adult average)")
     build.add_argument("--horizon", type=_count, default=None, metavar="STEPS",
                        help="env episode length in control steps (default: the env's, 40); must match training")
     build.add_argument("--no-plot", action="store_true", help="do not draw demos.png")
@@ -64,18 +64,15 @@ def _count(text: str) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from watchdemo.demos.dataset import DEFAULT_ARM_LENGTHS_M, DEFAULT_MC_SAMPLES, build_demos, summary_table
+    from watchdemo.demos.dataset import build_demos, summary_table
     from watchdemo.pose.inference import PosePredictor
 
     if args.truth is not None and len(args.truth) != len(args.sessions):
         raise UserError(f"give --truth once per session: {len(args.sessions)} sessions, {len(args.truth)} truth files")
     if args.out.exists() and not args.out.is_dir():
         raise UserError(f"--out {args.out} exists and is not a folder")
-    arm_lengths = None
-    if args.upper_arm is not None or args.lower_arm is not None:
-        arm_lengths = (args.upper_arm or DEFAULT_ARM_LENGTHS_M[0], args.lower_arm or DEFAULT_ARM_LENGTHS_M[1])
-        if not all(0.05 <= v <= 1.0 for v in arm_lengths):
-            raise UserError("arm lengths must be between 0.05 and 1 m")
+    if any(v is not None and not 0.05 <= v <= 1.0 for v in (args.upper_arm, args.lower_arm)):
+        raise UserError("arm lengths must be between 0.05 and 1 m")
     if args.horizon is not None and args.horizon < 10:
         raise UserError("--horizon must be at least 10 control steps")
     demo_set = build_demos(
@@ -84,8 +81,8 @@ def _build(args: argparse.Namespace) -> int:
         args.truth,
         predictor=PosePredictor.load(args.model),
         env_kwargs=None if args.horizon is None else {"horizon": args.horizon},
-        mc_samples=DEFAULT_MC_SAMPLES if args.mc_samples is None else args.mc_samples,
-        arm_lengths_m=arm_lengths,
+        mc_samples=args.mc_samples,
+        arm_lengths_m=(args.upper_arm, args.lower_arm),
         progress=not args.json,
         plot=not args.no_plot,
     )

@@ -34,10 +34,6 @@ MANIFEST = "demos.json"
 TRAJECTORIES = "trajectories"
 PLOT = "demos.png"
 FORMAT = "watchdemo-demos-1"
-#: MC-dropout samples per datagram for a demo's wrist path and its spread.
-DEFAULT_MC_SAMPLES = 30
-#: Arm lengths assumed when a session does not state them (adult averages), metres; always noted.
-DEFAULT_ARM_LENGTHS_M = (0.30, 0.255)
 #: Flattened observation layout of the env (``FlattenObservation`` orders the Dict keys by name).
 OBSERVATION_LAYOUT = (
     *(f"achieved_goal_{a}" for a in "xyz"),
@@ -99,8 +95,8 @@ def build_demos(
     *,
     predictor: Any = None,
     env_kwargs: dict[str, Any] | None = None,
-    mc_samples: int = DEFAULT_MC_SAMPLES,
-    arm_lengths_m: tuple[float, float] | None = None,
+    mc_samples: int | None = None,
+    arm_lengths_m: tuple[float | None, float | None] = (None, None),
     progress: bool = False,
     plot: bool = True,
 ) -> DemoSet:
@@ -114,8 +110,9 @@ def build_demos(
         predictor: a :class:`~watchdemo.pose.inference.PosePredictor`; default: the shipped model.
         env_kwargs: arguments of :func:`watchdemo.envs.make_env` for the replay env (its horizon,
             control rate and speed must match the learners' env).
-        mc_samples: MC-dropout samples per datagram.
-        arm_lengths_m: upper and lower arm length for sessions whose metadata lacks them.
+        mc_samples: MC-dropout samples per datagram (default: the pose stage's offline default).
+        arm_lengths_m: upper and lower arm length for sessions whose metadata lacks them
+            (None: the pose stage's adult averages, with a note).
         progress: show a progress bar over the demos.
         plot: write ``demos.png``.
 
@@ -127,7 +124,7 @@ def build_demos(
     from watchdemo.demos.replay import replay
     from watchdemo.envs import make_env
     from watchdemo.envs.goals import START_POSITION
-    from watchdemo.pose.inference import PosePredictor
+    from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
 
     if not session_paths:
         raise UserError("no session files given")
@@ -135,6 +132,7 @@ def build_demos(
     if len(truth_list) != len(session_paths):
         raise UserError(f"got {len(truth_list)} truth files for {len(session_paths)} sessions: give one per session")
     predictor = predictor or PosePredictor.load()
+    mc_samples = OFFLINE_MC_SAMPLES if mc_samples is None else mc_samples
     env_kwargs = {"goals": "demo", **(env_kwargs or {})}
     env = make_env(flatten=True, **env_kwargs)
     timing = EnvTiming.of(env)
@@ -276,7 +274,7 @@ def _session_demos(
     path: Path,
     predictor: Any,
     mc_samples: int,
-    arm_lengths_m: tuple[float, float] | None,
+    arm_lengths_m: tuple[float | None, float | None],
     timing: EnvTiming,
     start_world: np.ndarray,
 ) -> _SessionDemos:
@@ -376,14 +374,22 @@ def _check_arm(path: Path, metadata: dict[str, Any]) -> None:
         )
 
 
-def _arm_lengths(metadata: dict[str, Any], given: tuple[float, float] | None, notes: list[str]) -> tuple[float, float]:
-    upper, lower = metadata.get("upper_arm_m"), metadata.get("lower_arm_m")
-    if upper is not None and lower is not None:
-        return float(upper), float(lower)
-    upper, lower = given or DEFAULT_ARM_LENGTHS_M
-    source = "as given" if given else "adult averages; record with --upper-arm/--lower-arm"
-    notes.append(f"the session does not state arm lengths: using {upper:.3f} and {lower:.3f} m ({source})")
-    return float(upper), float(lower)
+def _arm_lengths(
+    metadata: dict[str, Any], given: tuple[float | None, float | None], notes: list[str]
+) -> tuple[float, float]:
+    """The session's arm lengths, else the given ones, else adult averages (noted unless stated)."""
+    from watchdemo.pose.run import DEFAULT_LOWER_ARM_M, DEFAULT_UPPER_ARM_M
+
+    lengths = []
+    for key, value, default in (("upper_arm_m", given[0], DEFAULT_UPPER_ARM_M), ("lower_arm_m", given[1], DEFAULT_LOWER_ARM_M)):
+        if metadata.get(key) is not None:
+            lengths.append(float(metadata[key]))
+        elif value is not None:
+            lengths.append(float(value))
+        else:
+            lengths.append(default)
+            notes.append(f"the session does not state {key}: assumed {default} m (adult average; give --upper-arm/--lower-arm)")
+    return lengths[0], lengths[1]
 
 
 class _Truth:

@@ -1,0 +1,119 @@
+"""``build_demos`` on real MCAP session files with the shipped pose model: markers, saving, bad sessions."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from watchdemo.cli import main
+from watchdemo.demos import protocol
+from watchdemo.demos import session_io as sio
+from watchdemo.demos.dataset import OBSERVATION_LAYOUT, build_demos, load_demos, summary_table
+from watchdemo.errors import UserError
+from watchdemo.pose.virtual_session import make_session, subject_to_dict
+
+T0_NS = 1_700_000_000_000_000_000
+
+
+def write_session(path, session, *, events=True, metadata=None):
+    """Write a virtual session as the recorder would: raw datagrams at receive times, markers, metadata."""
+    subject = subject_to_dict(session.subject)
+    meta = {
+        "placement": session.placement.to_dict(),
+        "upper_arm_m": subject["upper_arm_m"],
+        "lower_arm_m": subject["lower_arm_m"],
+        **(metadata or {}),
+    }
+    with sio.SessionWriter(path, meta) as writer:
+        for t, row in zip(session.send_time_s, session.fields):
+            writer.write_raw(sio.TOPIC_IMU_RAW, T0_NS + int(t * 1e9), protocol.encode_imu(row), sio.IMU_RAW_ENCODING)
+        if events:
+            for event in session.events:
+                writer.write_event(T0_NS + int(event["t"] * 1e9), event["kind"], event["goal"])
+    return path
+
+
+@pytest.fixture(scope="module")
+def predictor():
+    from watchdemo.pose.inference import PosePredictor
+
+    return PosePredictor.load()
+
+
+@pytest.fixture(scope="module")
+def marked(tmp_path_factory, predictor):
+    """A session with start/stop markers built into a demos folder, with its truth."""
+    folder = tmp_path_factory.mktemp("marked")
+    session = make_session(task="shelf", seed=11)
+    session.save_truth(folder / "truth.npz")
+    path = write_session(folder / "s.mcap", session)
+    demo_set = build_demos([path], folder / "demos", [folder / "truth.npz"], predictor=predictor, mc_samples=10)
+    return session, folder, demo_set
+
+
+def test_markers_give_the_demos_and_their_goals(marked):
+    session, _, demo_set = marked
+    assert len(demo_set.demos) == 6
+    np.testing.assert_allclose(demo_set.goals, session.goals_world)
+    assert all(d["segment_source"] == "events" and d["goal_source"] == "markers" for d in demo_set.demos)
+    assert demo_set.summary()["replay_success"] >= 5
+    assert all(d["wrist_error_cm"] < 8 for d in demo_set.demos)
+
+
+def test_the_folder_loads_back_with_imitation_trajectories_of_the_env_horizon(marked):
+    _, folder, demo_set = marked
+    loaded = load_demos(folder / "demos")
+    assert loaded.manifest == json.loads((folder / "demos" / "demos.json").read_text())
+    assert len(loaded.trajectories) == 6 and (folder / "demos" / "demos.png").stat().st_size > 10_000
+    horizon = loaded.manifest["env"]["horizon"]
+    for original, again in zip(demo_set.trajectories, loaded.trajectories):
+        assert again.obs.shape == (horizon + 1, len(OBSERVATION_LAYOUT)) and again.acts.shape == (horizon, 4)
+        np.testing.assert_array_equal(original.obs, again.obs)
+        np.testing.assert_array_equal(original.acts, again.acts)
+    # The layout is the env's: the desired goal columns hold the demo's goal.
+    first = loaded.trajectories[0].obs[0]
+    np.testing.assert_allclose(first[3:6], loaded.demos[0]["goal"], atol=1e-6)
+    assert len(loaded.successful()) == loaded.summary()["replay_success"]
+    assert "replay" in summary_table(loaded).splitlines()[0]
+
+
+def test_without_markers_the_motion_gives_the_same_six_demos(tmp_path, predictor):
+    session = make_session(task="shelf", seed=12)
+    path = write_session(tmp_path / "s.mcap", session, events=False)
+    demo_set = build_demos([path], None, predictor=predictor, mc_samples=0)
+    assert len(demo_set.demos) == 6
+    assert np.linalg.norm(demo_set.goals - session.goals_world, axis=1).max() < 0.08
+    assert all(d["segment_source"] == "motion" for d in demo_set.demos)
+
+
+def test_missing_calibration_is_estimated_with_a_note_or_refused_clearly(tmp_path, predictor):
+    unsent = make_session(task="shelf", seed=13, send_calibration=False, goals_world=[[0.47, 0.0, 0.17]])
+    demo_set = build_demos([write_session(tmp_path / "a.mcap", unsent)], None, predictor=predictor, mc_samples=0)
+    assert len(demo_set.demos) == 1
+    assert any("estimated" in note for note in demo_set.manifest["notes"])
+    never = make_session(task="shelf", seed=13, calibrate=False, goals_world=[[0.47, 0.0, 0.17]])
+    with pytest.raises(UserError, match="calibrat"):
+        build_demos([write_session(tmp_path / "b.mcap", never)], None, predictor=predictor)
+
+
+def test_a_right_wrist_session_is_refused(tmp_path, predictor):
+    session = make_session(task="shelf", seed=14, goals_world=[[0.47, 0.0, 0.17]])
+    path = write_session(tmp_path / "s.mcap", session, metadata={"handedness": "right"})
+    with pytest.raises(UserError, match="left"):
+        build_demos([path], None, predictor=predictor)
+
+
+def test_random_motion_yields_no_demos_and_says_so(tmp_path, predictor):
+    session = make_session(task="random", seconds=20, seed=15)
+    with pytest.raises(UserError, match="no demonstrations"):
+        build_demos([write_session(tmp_path / "s.mcap", session)], None, predictor=predictor, mc_samples=0)
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    assert main(["demos", "build", str(tmp_path / "missing.mcap"), "--out", str(tmp_path / "d")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("watchdemo demos: error:") and "no such file" in error and "\n" not in error
+    assert main(["demos", "build", "a.mcap", "b.mcap", "--truth", "t.npz", "--out", str(tmp_path)]) == 2
+    assert "once per session" in capsys.readouterr().err
