@@ -39,7 +39,7 @@ DIVIDER_THICKNESS = 0.016
 DIVIDER_FRONT_X = 0.53
 
 #: Where the cube (held by the gripper) starts: in front of and below the shelf, to the left.
-START_POSITION = np.array([0.25, 0.25, 0.08])
+START_POSITION = np.array([0.32, 0.25, 0.08])
 
 #: Depth and the three across-positions of the demonstrated goals.
 DEMO_X = 0.47

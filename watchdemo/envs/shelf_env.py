@@ -40,12 +40,13 @@ from watchdemo.envs.ik import DampedLeastSquaresIK
 MODEL_PATH = Path(__file__).with_name("assets") / "shelf_place.xml"
 ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 FINGER_JOINTS = ("finger_left", "finger_right")
-#: Joint positions the start-pose IK begins from: elbow up, wrist above the tool.
-HOME_QPOS = np.array([-2.17, -1.50, 2.54, -1.04, 2.55, -1.57])
+#: Joint positions the start-pose IK begins from: elbow up, the wrist behind and above the tool.
+HOME_QPOS = np.array([-2.47, -1.43, 2.45, -1.02, 2.25, -1.57])
 #: The gripper's fixed orientation: tool axis (z) along world +x, fingers closing along world y.
 TOOL_ROTATION = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
-#: Box the tool target is kept in (world frame, metres): the reachable space above the table.
-WORKSPACE = (np.array([0.05, -0.45, 0.03]), np.array([0.75, 0.45, 0.75]))
+#: Box the tool target is kept in (world frame, metres): above the table, and in front of
+#: x = 0.31, behind which the wrist passes over the base (the UR5's shoulder singularity).
+WORKSPACE = (np.array([0.31, -0.45, 0.03]), np.array([0.75, 0.45, 0.75]))
 FINGER_OPEN = 0.015
 SUCCESS_DISTANCE = 0.02
 SUCCESS_HEIGHT = 0.01
@@ -133,7 +134,7 @@ class ShelfPlaceEnv(gym.Env):
         far = np.full(3, 2.0, dtype=np.float32)
         self.observation_space = spaces.Dict(
             {
-                "observation": spaces.Box(-np.inf, np.inf, shape=(11,), dtype=np.float32),
+                "observation": spaces.Box(-10.0, 10.0, shape=(11,), dtype=np.float32),
                 "achieved_goal": spaces.Box(-far, far, dtype=np.float32),
                 "desired_goal": spaces.Box(-far, far, dtype=np.float32),
             }

@@ -100,16 +100,16 @@
                   <geom type="cylinder" fromto="0 -0.03 0 0 0.07 0" size="0.0375" material="joint" mass="0.1879"/>
                   <!-- the gripper: its z axis is the tool axis; the tool point is the held cube's centre -->
                   <body name="gripper" pos="0 0.0823 0" quat="0.70710678 -0.70710678 0 0" gravcomp="1">
-                    <geom name="neck" type="cylinder" fromto="0 0 -0.012 0 0 0.06" size="0.015"
+                    <geom name="neck" type="cylinder" fromto="0 0 -0.012 0 0 0.03" size="0.015"
                           material="gripper" mass="0.1"/>
-                    <geom name="palm" type="box" pos="0 0 0.0825" size="0.015 0.035 0.0225"
+                    <geom name="palm" type="box" pos="0 0 0.0525" size="0.015 0.035 0.0225"
                           material="gripper" mass="0.2"/>
-                    <site name="tool" pos="0 0 0.13" size="0.005" rgba="1 0 0 1"/>
-                    <body name="finger_left" pos="0 0.025 0.125" gravcomp="1">
+                    <site name="tool" pos="0 0 0.1" size="0.005" rgba="1 0 0 1"/>
+                    <body name="finger_left" pos="0 0.025 0.095" gravcomp="1">
                       <joint name="finger_left" type="slide" axis="0 1 0" range="0 0.015" armature="0.01"/>
                       <geom name="finger_left" type="box" size="0.012 0.005 0.02" material="gripper" mass="0.02"/>
                     </body>
-                    <body name="finger_right" pos="0 -0.025 0.125" gravcomp="1">
+                    <body name="finger_right" pos="0 -0.025 0.095" gravcomp="1">
                       <joint name="finger_right" type="slide" axis="0 -1 0" range="0 0.015" armature="0.01"/>
                       <geom name="finger_right" type="box" size="0.012 0.005 0.02" material="gripper" mass="0.02"/>
                     </body>
@@ -131,16 +131,16 @@
 
   <equality>
     <!-- holds the cube centred on the tool point until released -->
-    <weld name="grasp" body1="gripper" body2="cube" relpose="0 0 0.13 1 0 0 0" solref="0.01 1"/>
+    <weld name="grasp" body1="gripper" body2="cube" relpose="0 0 0.1 1 0 0 0" solref="0.01 1"/>
   </equality>
 
   <actuator>
-    <position name="shoulder_pan" joint="shoulder_pan" kp="3000" kv="150"/>
-    <position name="shoulder_lift" joint="shoulder_lift" kp="3000" kv="150"/>
-    <position name="elbow" joint="elbow" kp="1500" kv="80"/>
-    <position name="wrist_1" joint="wrist_1" kp="300" kv="15"/>
-    <position name="wrist_2" joint="wrist_2" kp="300" kv="15"/>
-    <position name="wrist_3" joint="wrist_3" kp="300" kv="15"/>
+    <position name="shoulder_pan" joint="shoulder_pan" kp="12000" kv="400"/>
+    <position name="shoulder_lift" joint="shoulder_lift" kp="12000" kv="400"/>
+    <position name="elbow" joint="elbow" kp="6000" kv="200"/>
+    <position name="wrist_1" joint="wrist_1" kp="1200" kv="40"/>
+    <position name="wrist_2" joint="wrist_2" kp="1200" kv="40"/>
+    <position name="wrist_3" joint="wrist_3" kp="1200" kv="40"/>
     <position name="finger_left" joint="finger_left" kp="50" kv="2"/>
     <position name="finger_right" joint="finger_right" kp="50" kv="2"/>
   </actuator>
