@@ -166,12 +166,14 @@ def follow_path(
 
     The env is reset to start at ``path[0]`` aiming at ``goal``; each later point is the tool's
     target for one step (a per-axis move of at most ``env.unwrapped.step_length`` per step is
-    followed closely; longer moves are cut to that). At the end of the path the cube is let go
-    (if ``release_at_end``), and the arm holds still until the horizon.
+    followed closely; longer moves are cut to that). After the last point the tool aims at it for
+    one more step to settle, then lets the cube go (if ``release_at_end``; else it keeps aiming
+    there), and the arm holds still until the horizon. A path of ``horizon`` points leaves no step
+    to let go in.
 
     Args:
         env: a ShelfPlace env, flattened or not (observations are recorded as it returns them).
-        path: ``(T, 3)`` tool-point positions, world frame, ``T <= horizon``.
+        path: ``(T, 3)`` tool-point positions, world frame, ``T <= horizon`` (``T < horizon`` to release).
         goal: the episode's goal; defaults to the path's end.
         release_at_end: let the cube go after the last point.
         seed: seed of the reset.
@@ -187,10 +189,8 @@ def follow_path(
     obs, _ = env.reset(seed=seed, options={"start": path[0], "goal": goal})
 
     def act(step: int, _obs: Any) -> np.ndarray:
-        tool = base.tool_position
-        if step + 1 < len(path):
-            return action_towards(tool, path[step + 1], base.step_length)
-        return action_towards(tool, tool, base.step_length, release=release_at_end)
+        release = release_at_end and step >= len(path)
+        return action_towards(base.tool_position, path[min(step + 1, len(path) - 1)], base.step_length, release)
 
     trajectory = _rollout(env, obs, act)
     trajectory.tracking_error = np.linalg.norm(trajectory.tool_path[1 : len(path)] - path[1:], axis=1)
