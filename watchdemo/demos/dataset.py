@@ -164,7 +164,12 @@ def build_demos(
             trajectories.append(result.trajectory)
     env.close()
     if not records:
-        raise UserError("no demonstrations found in " + ", ".join(str(p) for p in session_paths) + "; " + "; ".join(notes))
+        raise UserError(
+            "no demonstrations found in " + ", ".join(str(p) for p in session_paths)
+            + "".join(f"; {note}" for note in notes)
+            + " (check that the watch was on the left wrist, the session's placement is right, and the person "
+            "rested at the start between placements)"
+        )
     manifest = {
         "format": FORMAT,
         "env": {"id": "watchdemo/ShelfPlace-v0", **env_kwargs, "horizon": timing.horizon, "dt": timing.period_s},
@@ -305,22 +310,21 @@ def _session_demos(
     for row in segment.gaps(times):
         sequence_start[row:] = row
 
-    def predict(rows: np.ndarray, samples: int):
-        return predictor.predict_rows(features, sequence_start, upper, lower, samples, rows=np.asarray(rows))
-
-    segmentation = _segments(session, order, fields, times, lambda rows: predict(rows, 0).wrist_mean)
+    # One batched pass over the whole session: the model sees each demo's lead-in as context,
+    # and the same estimate serves the segmentation (rests) and the demos (paths and spread).
+    pose = predictor.predict_rows(features, sequence_start, upper, lower, mc_samples)
+    segmentation = _segments(session, order, fields, times, lambda rows: pose.wrist_mean[rows])
     segmentation = segment.check_segments(segmentation, times)
     notes += segmentation.notes
     demos = []
     for seg in segmentation.segments:
         rows = np.arange(seg.start, seg.stop)
-        pose = predict(rows, mc_samples)
-        path_found = retarget(times[rows], pose.wrist_mean, session.placement, start_world, timing, seg.goal)
+        path_found = retarget(times[rows], pose.wrist_mean[rows], session.placement, start_world, timing, seg.goal)
         begin = times[seg.start] - times[0]
         if path_found is None:
             notes.append(f"demo at {begin:.1f} s does not end on a shelf board: skipped")
             continue
-        multimodal = float(np.mean(pose.multimodal))
+        multimodal = float(np.mean(pose.multimodal[rows]))
         if multimodal > MULTIMODAL_WARN_FRACTION:
             notes.append(f"demo at {begin:.1f} s: the pose model was unsure between two arm poses {100 * multimodal:.0f}% of the time")
         demos.append(
@@ -333,7 +337,7 @@ def _session_demos(
                 "duration_s": round(float(times[seg.stop - 1] - times[seg.start]), 3),
                 "goal": np.round(path_found.goal, 4).tolist(),
                 "wrist_world": np.round(path_found.wrist_world, 4).tolist(),
-                "wrist_spread_m": round(float(np.mean(pose.wrist_spread)), 4),
+                "wrist_spread_m": round(float(np.mean(pose.wrist_spread[rows])), 4),
                 "multimodal_fraction": round(multimodal, 3),
                 "path_world": np.round(path_found.path, 4).tolist(),
                 "start_correction_m": round(path_found.start_correction_m, 4),
