@@ -1,9 +1,214 @@
-"""Subcommands of this stage (filled in as the stage is built)."""
+"""Subcommands of the policies stage: ``train``, ``eval`` and ``quickstart``.
+
+Nothing heavy is imported here: torch, MuJoCo and imitation load inside the handlers.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from watchdemo.errors import UserError
+
+#: ``watchdemo train`` options that map one to one onto :class:`TrainConfig` fields.
+_CONFIG_OPTIONS = (
+    "algo", "timesteps", "seed", "task_weight", "warm_start_epochs", "relabel", "normalize",
+    "bc_epochs", "n_envs", "vec_env", "train_goals",
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add this stage's subcommands to ``subparsers``."""
+    """Add ``train``, ``eval`` and ``quickstart`` to ``subparsers``."""
+    _register_train(subparsers)
+    _register_eval(subparsers)
+    _register_quickstart(subparsers)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _register_train(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "train",
+        help="train a shelf-placement policy from demos (GAIL, BC) or a baseline (PPO, scripted)",
+        description=(
+            "Train a policy that places the cube at any shelf goal. --algo gail (default) is GAIL with a "
+            "PPO generator; bc is behaviour cloning; ppo is PPO on the dense task term alone (no demos); "
+            "scripted saves the via-point expert as a run. The run folder gets the policy (policy.zip, "
+            "loadable with stable_baselines3.PPO.load), config.json (every setting and the demos' hash), "
+            "checkpoints and TensorBoard logs (tensorboard --logdir RUN/tb). Unset options take the "
+            "defaults of watchdemo.policies.config.TrainConfig."
+        ),
+    )
+    parser.add_argument("--demos", help="demos folder from 'watchdemo demos build', or a built-in set: "
+                        "'scripted' (via-point expert) or 'virtual' (the virtual human's true wrist paths)")
+    parser.add_argument("--algo", choices=("gail", "bc", "ppo", "scripted"), help="learner (default gail)")
+    parser.add_argument("--out", required=True, type=Path, help="run folder to write")
+    parser.add_argument("--timesteps", type=_positive_int, help="env steps of GAIL/PPO training (default 200000)")
+    parser.add_argument("--seed", type=int, help="random seed (default 0)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint, "
+                        "with its own settings (and its demos, unless --demos is given); --timesteps sets a new budget")
+    aids = parser.add_argument_group("aids for GAIL from few demos (each can be switched off)")
+    aids.add_argument("--task-weight", type=float, help="weight w of the dense task term -w*|cube-goal| (m) added "
+                      "to the generator's reward each step; 0 = plain GAIL (default 3)")
+    aids.add_argument("--warm-start-epochs", type=int, help="behaviour-cloning epochs before GAIL/PPO (default 0)")
+    aids.add_argument("--relabel", choices=("none", "hindsight", "shift", "hindsight+shift"),
+                      help="goal relabelling of the demos: hindsight = goal where the cube came to rest; "
+                      "shift = replayed copies bent towards shifted goals (default shift)")
+    aids.add_argument("--normalize", action=argparse.BooleanOptionalAction,
+                      help="normalise the policy's and discriminator's observations (default off)")
+    more = parser.add_argument_group("other settings")
+    more.add_argument("--bc-epochs", type=_positive_int, help="epochs of --algo bc (default 100)")
+    more.add_argument("--n-envs", type=_positive_int, help="parallel training envs (default 8)")
+    more.add_argument("--vec-env", choices=("dummy", "subproc"), help="envs in this process or one process each "
+                      "(default dummy: faster on a 2-core machine)")
+    more.add_argument("--train-goals", help="goal set the training envs draw from (default uniform:1000)")
+    parser.set_defaults(func=_train)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from watchdemo.policies.config import TrainConfig
+    from watchdemo.policies.demos import load_demonstrations
+    from watchdemo.policies.runs import read_run
+    from watchdemo.policies.train import train
+
+    if args.resume:
+        saved = read_run(args.out)
+        source = args.demos or saved["demos"]["source"]
+        config = TrainConfig.from_dict(saved["config"])
+    else:
+        config = TrainConfig(**{k: getattr(args, k) for k in _CONFIG_OPTIONS if getattr(args, k) is not None})
+        source = args.demos
+    demos = load_demonstrations(source) if source and config.algo in ("gail", "bc") else None
+    summary = train(config, demos, args.out, resume=args.resume, timesteps=args.timesteps)
+    if config.algo == "scripted":
+        print(f"saved the scripted via-point expert as run {args.out}")
+    elif summary.get("steps_per_second"):
+        print(f"trained {config.algo} to {summary['timesteps']} steps in {summary['seconds']:.0f} s "
+              f"({summary['steps_per_second']:.0f} steps/s): {args.out}")
+    else:
+        print(f"trained {config.algo} in {summary['seconds']:.0f} s: {args.out}")
+    return 0
+
+
+def _register_eval(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="evaluate a trained run on a goal set: success, placement error, collisions, human-likeness",
+        description=(
+            "Run a policy once per goal and report the success rate (placed within 2 cm, at rest, without "
+            "striking the shelf), placement error (median and mean), collision rate, path length, jerk and "
+            "the DTW distance (cm) of its tool paths to the virtual human's own paths to the same goals."
+        ),
+    )
+    parser.add_argument("--policy", required=True, type=Path, help="run folder from 'watchdemo train'")
+    parser.add_argument("--goals", default="uniform:50", help="demo, between or uniform:N (default uniform:50)")
+    parser.add_argument("--perturb", action="store_true",
+                        help="add action noise (std 0.3 of full speed) and start jitter (up to 5 cm per axis)")
+    parser.add_argument("--seed", type=int, default=0, help="reset seed of the first goal's episode (default 0)")
+    parser.add_argument("--goal-seed", type=int, default=0, help="seed of the uniform:N draw (default 0)")
+    parser.add_argument("--plots", type=Path, help="folder for paths.png (demos red, policy green) and errors.png")
+    parser.add_argument("--video", type=Path, help="GIF of the policy placing cubes on the first 4 goals")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON line, last")
+    parser.set_defaults(func=_eval)
+
+
+def _eval(args: argparse.Namespace) -> int:
+    if args.video is not None:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo loads: render offscreen
+    from watchdemo.envs.goals import goal_set
+    from watchdemo.policies.evaluate import evaluate
+
+    goal_set(args.goals)  # a bad set name fails here, before any loading
+    evaluation = evaluate(args.policy, args.goals, perturb=args.perturb, seed=args.seed, goal_seed=args.goal_seed)
+    summary = evaluation.summary()
+    print(format_summary(summary))
+    if args.plots is not None:
+        for path in write_plots(evaluation, args.plots, run_demos(args.policy)):
+            print(f"wrote {path}")
+    if args.video is not None:
+        from watchdemo.policies.video import VIDEO_GOALS, record_video
+
+        goals = goal_set(args.goals, seed=args.goal_seed)[:VIDEO_GOALS]
+        print(f"wrote {record_video(args.policy, goals, args.video, perturb=args.perturb, seed=args.seed)}")
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def format_summary(summary: dict) -> str:
+    """One readable line of an evaluation summary."""
+    setting = " perturbed" if summary["perturb"] else ""
+    return (
+        f"{summary['algo']} on {summary['goals']}{setting}: {summary['success_rate']:.0%} placed of "
+        f"{summary['n_goals']}, placement error median {summary['placement_error_cm_median']:.2f} cm "
+        f"(mean {summary['placement_error_cm_mean']:.2f}), collisions {summary['collision_rate']:.0%}, "
+        f"path {summary['path_length_m_mean']:.2f} m, jerk {summary['jerk_mean']:.1f} m/s^3, "
+        f"DTW to human {summary['dtw']:.1f} cm"
+    )
+
+
+def run_demos(run: Path) -> list:
+    """The demos a run was trained on, where they can still be loaded (else none)."""
+    from watchdemo.policies.demos import load_demonstrations
+    from watchdemo.policies.runs import read_run
+
+    source = read_run(run)["demos"]["source"]
+    if not source:
+        return []
+    try:
+        return load_demonstrations(source).trajectories
+    except UserError:
+        print(f"note: the demos of {run} ({source}) are gone; plotting without them", file=sys.stderr)
+        return []
+
+
+def write_plots(evaluation, folder: Path, demos: list) -> list[Path]:
+    """Write ``paths.png`` (with ``demos`` in red) and ``errors.png`` into ``folder``; return their paths."""
+    from watchdemo.policies.plots import demo_tool_paths, errors_figure, paths_figure
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"cannot make plots folder {folder}: {error.strerror or error}") from None
+    return [
+        paths_figure(evaluation, demo_tool_paths(demos), folder / "paths.png"),
+        errors_figure(evaluation, folder / "errors.png"),
+    ]
+
+
+def _register_quickstart(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "quickstart",
+        help="the whole pipeline on the virtual watch: record six demos, build them, train GAIL and BC, evaluate",
+        description=(
+            "A first run, end to end, without a watch: a virtual person wearing a virtual watch calibrates and "
+            "demonstrates six placements over loopback UDP while the recorder writes them to an MCAP file; "
+            "the demos are built from the recording (pose model, retargeting, replay); GAIL and BC are trained "
+            "on them and evaluated on 50 unseen goals (uniform:50), with plots. About 10 minutes on 2 cores."
+        ),
+    )
+    parser.add_argument("--out", type=Path, default=Path("quickstart"), help="folder for everything (default ./quickstart)")
+    parser.add_argument("--timesteps", type=_positive_int, help="GAIL training steps (default: the quickstart budget)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the virtual person and of training (default 0)")
+    parser.add_argument("--json", action="store_true", help="print the results as one JSON line, last")
+    parser.set_defaults(func=_quickstart)
+
+
+def _quickstart(args: argparse.Namespace) -> int:
+    from watchdemo.policies.quickstart import run_quickstart
+
+    report = run_quickstart(args.out, seed=args.seed, timesteps=args.timesteps, log=sys.stderr)
+    if args.json:
+        print(json.dumps(report))
+    return 0

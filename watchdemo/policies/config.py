@@ -74,7 +74,10 @@ class TrainConfig:
     checkpoint_every: int = 50_000
 
     def __post_init__(self) -> None:
+        from watchdemo.envs.goals import goal_set
         from watchdemo.policies.augment import RELABEL_MODES
+
+        goal_set(self.train_goals, seed=self.train_goal_seed)  # a bad set name is a UserError
 
         if self.algo not in ALGOS:
             raise UserError(f"unknown algo {self.algo!r}: use one of {', '.join(ALGOS)}")

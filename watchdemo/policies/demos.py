@@ -35,7 +35,7 @@ VIRTUAL_SEED = 0
 class Demonstrations:
     """Trajectories to learn from, the goal of each, and where they came from."""
 
-    trajectories: list  #: ``imitation.data.types.Trajectory`` objects, flattened obs, fixed length
+    trajectories: list  #: ``imitation`` trajectories (flattened obs, fixed length) that replayed successfully
     goals: np.ndarray  #: ``(N, 3)`` the goal of each demo
     source: str  #: the folder or built-in name they were loaded from
 
@@ -77,34 +77,45 @@ def scripted_demos(goals: np.ndarray) -> list:
     return [to_imitation(episode) for episode in episodes]
 
 
-def human_path(goal: np.ndarray, seed: int, control_hz: float = 10.0) -> np.ndarray:
-    """The virtual human's wrist path (env world frame) to ``goal``, sampled at ``control_hz``.
+def demo_paths(truth: dict, placement: Any, control_hz: float = 10.0) -> list[np.ndarray]:
+    """Each demo's true wrist path (env world frame) from a virtual session's truth, at ``control_hz``.
 
-    The path runs from motion onset to the end of the placing hold, as the demo markers do.
+    A path runs from motion onset to the end of the placing hold, as the demo markers do.
     """
+    paths = []
+    for number in np.unique(truth["demo"][truth["demo"] >= 0]):
+        rows = np.flatnonzero(truth["demo"] == number)
+        t = truth["t"][rows]
+        wrist = placement.body_to_world(truth["wrist"][rows])
+        ticks = np.arange(t[0], t[-1], 1.0 / control_hz)
+        paths.append(np.column_stack([np.interp(ticks, t, wrist[:, k]) for k in range(3)]))
+    return paths
+
+
+def human_path(goal: np.ndarray, seed: int, control_hz: float = 10.0) -> np.ndarray:
+    """The virtual human's (subject ``seed``) wrist path to ``goal``, sampled at ``control_hz``."""
     from watchdemo.pose.virtual_session import make_session
 
     session = make_session(task="shelf", goals_world=np.atleast_2d(goal), seed=seed, send_calibration=False)
-    rows = np.flatnonzero(session.truth["demo"] == 0)
-    t = session.truth["t"][rows]
-    wrist = session.placement.body_to_world(session.truth["wrist"][rows])
-    ticks = np.arange(t[0], t[-1], 1.0 / control_hz)
-    return np.column_stack([np.interp(ticks, t, wrist[:, k]) for k in range(3)])
+    return demo_paths(session.truth, session.placement, control_hz)[0]
 
 
-def virtual_human_demos(goals: np.ndarray, seed: int = VIRTUAL_SEED) -> list:
-    """The virtual human's true wrist paths to ``goals`` (one session each) replayed in the env."""
+def replay_paths(paths: list[np.ndarray], goals: np.ndarray) -> list:
+    """Replay wrist paths as tool paths in the env (cut to fit the horizon), one demo each."""
     from watchdemo.envs import make_env
     from watchdemo.envs.controllers import follow_path
 
     env = make_env(flatten=True)
     horizon = env.unwrapped.horizon
-    demos = []
-    for number, goal in enumerate(goals):
-        path = human_path(goal, seed=seed * 1000 + number)
-        demos.append(to_imitation(follow_path(env, path[: horizon - 2], goal=goal)))
+    demos = [to_imitation(follow_path(env, path[: horizon - 2], goal=goal)) for path, goal in zip(paths, goals)]
     env.close()
     return demos
+
+
+def virtual_human_demos(goals: np.ndarray, seed: int = VIRTUAL_SEED) -> list:
+    """The virtual human's true wrist paths to ``goals`` (one session each) replayed in the env."""
+    paths = [human_path(goal, seed=seed * 1000 + number) for number, goal in enumerate(goals)]
+    return replay_paths(paths, goals)
 
 
 def load_demonstrations(spec: str | Path) -> Demonstrations:
@@ -130,9 +141,8 @@ def load_demonstrations(spec: str | Path) -> Demonstrations:
         from watchdemo.demos.dataset import load_demos
     except ImportError:
         raise UserError("this installation has no demos stage (watchdemo.demos.dataset); use a built-in set") from None
-    demo_set = load_demos(folder)
-    trajectories = list(demo_set.trajectories)
+    trajectories = load_demos(folder).successful()
     if not trajectories:
-        raise UserError(f"{folder} holds no demos: record and build some first")
+        raise UserError(f"{folder} holds no demos that replayed onto their goals: record and build better ones")
     goals = np.array([t.obs[0, layout.DESIRED] for t in trajectories], dtype=float)
     return Demonstrations(trajectories, goals, str(folder))

@@ -139,8 +139,13 @@ def save_artifacts(folder: Path, model: PPO, normalizer: VecNormalize | None, re
         th.save(reward_net.state_dict(), folder / runs.DISCRIMINATOR)
 
 
-def prepare_run(out: Path, config: TrainConfig, demos: Demonstrations | None, resume: bool) -> tuple[TrainConfig, int]:
+def prepare_run(
+    out: Path, config: TrainConfig, demos: Demonstrations | None, resume: bool, timesteps: int | None = None
+) -> tuple[TrainConfig, int]:
     """Create ``out`` (or reopen it for ``resume``); return the config to use and the steps already done.
+
+    On ``resume`` the run's own config is used; ``timesteps``, if given, replaces its budget (to
+    train a finished run for longer).
 
     Raises:
         UserError: ``out`` is already a run and ``resume`` is off; or there is nothing to resume;
@@ -149,13 +154,14 @@ def prepare_run(out: Path, config: TrainConfig, demos: Demonstrations | None, re
     digest = None if demos is None else demos.digest
     if resume:
         saved = runs.read_run(out)
-        config = TrainConfig.from_dict(saved["config"])
+        config = TrainConfig.from_dict({**saved["config"], **({"timesteps": timesteps} if timesteps else {})})
         if saved["demos"]["sha256"] != digest:
             raise UserError(f"{out} was trained on other demos ({saved['demos']['source']}); resume with those")
         if config.algo not in ("gail", "ppo"):
             raise UserError(f"--resume applies to gail and ppo runs; {config.algo} runs train in one go")
         progress = out / runs.CHECKPOINT / runs.PROGRESS
         done = json.loads(progress.read_text())["timesteps"] if progress.is_file() else 0
+        save_json(out / runs.CONFIG, {**saved, "config": config.to_dict()})
         return config, done
     if (out / runs.CONFIG).exists():
         raise UserError(f"{out} is already a training run: pass --resume to continue it, or choose another --out")
@@ -167,14 +173,21 @@ def prepare_run(out: Path, config: TrainConfig, demos: Demonstrations | None, re
     return config, 0
 
 
-def train(config: TrainConfig, demos: Demonstrations | None, out: Path, resume: bool = False) -> dict[str, Any]:
+def train(
+    config: TrainConfig,
+    demos: Demonstrations | None,
+    out: Path,
+    resume: bool = False,
+    timesteps: int | None = None,
+) -> dict[str, Any]:
     """Train (or resume) a run into folder ``out``; return the summary also written to ``out/train.json``.
 
     ``demos`` are needed by ``gail`` and ``bc`` (``ppo`` and ``scripted`` ignore them; a resumed
-    run must get the same demos it started with).
+    run must get the same demos it started with). On ``resume``, ``config`` is ignored for the
+    run's own, and ``timesteps`` (if given) sets a new budget.
     """
     out = Path(out)
-    config, done = prepare_run(out, config, demos, resume)
+    config, done = prepare_run(out, config, demos, resume, timesteps)
     started = time.perf_counter()
     summary: dict[str, Any] = {"algo": config.algo, "seed": config.seed}
     if config.algo == "scripted":  # the via-point expert: nothing to learn, eval runs it from the config

@@ -1,0 +1,86 @@
+"""Training runs end to end with real components: the MuJoCo env, imitation's GAIL and BC, SB3 PPO.
+
+Budgets are tiny (two rounds of 2 envs x 40 steps): these tests check that runs train, save,
+load with plain ``PPO.load``, checkpoint and resume, not how well they place cubes (that is
+``experiments/learning_task.py``'s job).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+from watchdemo.errors import UserError
+from watchdemo.policies import runs
+from watchdemo.policies.config import TrainConfig
+from watchdemo.policies.demos import load_demonstrations
+from watchdemo.policies.train import train
+
+TINY = {"n_envs": 2, "n_steps": 40, "batch_size": 40, "timesteps": 160, "checkpoint_every": 80, "bc_epochs": 2}
+
+
+@pytest.fixture(scope="module")
+def scripted_demos():
+    return load_demonstrations("scripted")
+
+
+def test_gail_run_saves_a_plain_ppo_policy_its_config_and_the_demos_hash(tmp_path, scripted_demos):
+    config = TrainConfig(algo="gail", normalize=True, warm_start_epochs=1, **TINY)
+    summary = train(config, scripted_demos, tmp_path / "run")
+    saved = json.loads((tmp_path / "run" / runs.CONFIG).read_text())
+    assert saved["config"] == config.to_dict()
+    assert saved["demos"] == {"source": "scripted", "count": 6, "sha256": scripted_demos.digest}
+    assert summary["timesteps"] == 160 and summary["demos_used"] > 6  # shift relabelling added copies
+    model = PPO.load(tmp_path / "run" / runs.POLICY)
+    action, _ = model.predict(np.zeros(17, dtype=np.float32), deterministic=True)
+    assert action.shape == (4,)
+    for name in (runs.NORMALIZER, runs.DISCRIMINATOR, runs.SUMMARY):
+        assert (tmp_path / "run" / name).is_file()
+    assert list((tmp_path / "run" / runs.TENSORBOARD).glob("events.out.tfevents.*"))
+
+
+def test_gail_resumes_from_its_checkpoint_and_trains_on(tmp_path, scripted_demos):
+    run = tmp_path / "run"
+    train(TrainConfig(algo="gail", **TINY), scripted_demos, run)
+    progress = json.loads((run / runs.CHECKPOINT / runs.PROGRESS).read_text())
+    assert progress["timesteps"] == 160
+    first = PPO.load(run / runs.POLICY).policy.state_dict()
+    summary = train(TrainConfig(), scripted_demos, run, resume=True, timesteps=320)
+    assert summary["timesteps"] == 320
+    assert runs.run_config(run).timesteps == 320 and runs.run_config(run).n_envs == 2  # its own settings
+    after = PPO.load(run / runs.POLICY).policy.state_dict()
+    assert any(not np.allclose(first[k], after[k]) for k in first)
+
+
+def test_resume_refuses_other_demos_and_a_new_run_refuses_an_existing_folder(tmp_path, scripted_demos):
+    run = tmp_path / "run"
+    train(TrainConfig(algo="gail", relabel="none", **TINY), scripted_demos, run)
+    with pytest.raises(UserError, match="other demos"):
+        train(TrainConfig(), load_demonstrations("virtual"), run, resume=True)
+    with pytest.raises(UserError, match="already a training run"):
+        train(TrainConfig(algo="gail", **TINY), scripted_demos, run)
+
+
+def test_bc_learns_the_demos_actions(tmp_path, scripted_demos):
+    untrained = TrainConfig(algo="bc", relabel="none", **{**TINY, "bc_epochs": 1})
+    trained = TrainConfig(algo="bc", relabel="none", **{**TINY, "bc_epochs": 60})
+    errors = []
+    for name, config in (("few", untrained), ("many", trained)):
+        train(config, scripted_demos, tmp_path / name)
+        model = PPO.load(tmp_path / name / runs.POLICY)
+        obs = np.concatenate([t.obs[:-1] for t in scripted_demos.trajectories])
+        acts = np.concatenate([t.acts for t in scripted_demos.trajectories])
+        predicted, _ = model.predict(obs, deterministic=True)
+        errors.append(np.abs(predicted - acts).mean())
+    assert errors[1] < 0.6 * errors[0]
+
+
+def test_ppo_trains_without_demos_and_scripted_saves_a_config_only_run(tmp_path):
+    summary = train(TrainConfig(algo="ppo", **TINY), None, tmp_path / "ppo")
+    assert summary["timesteps"] == 160 and (tmp_path / "ppo" / runs.POLICY).is_file()
+    train(TrainConfig(algo="scripted"), None, tmp_path / "scripted")
+    assert runs.run_config(tmp_path / "scripted").algo == "scripted"
+    assert not (tmp_path / "scripted" / runs.POLICY).exists()
