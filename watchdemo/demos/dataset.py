@@ -148,10 +148,9 @@ def build_demos(
         sessions.append({"path": str(path), "truth": None if truth_path is None else str(truth_path), **found.info})
         for demo in tqdm(found.demos, desc=f"replaying {Path(path).name}", disable=not progress, leave=False):
             result = replay(env, demo.pop("_path"), np.asarray(demo["goal"]))
+            clock = demo.pop("_clock")
             if truth is not None:
-                demo["wrist_error_cm"] = truth.wrist_error_cm(demo.pop("_clock"), np.asarray(demo["wrist_world"]))
-            else:
-                demo.pop("_clock")
+                demo.update(truth.compare(clock, np.asarray(demo["wrist_world"])))
             demo.update(
                 index=len(records),
                 replay_success=result.success,
@@ -186,15 +185,21 @@ def build_demos(
 
 def save_demos(demo_set: DemoSet, out_dir: str | os.PathLike, plot: bool = True) -> None:
     """Write a :class:`DemoSet` to ``out_dir``: trajectories, manifest and (optionally) the plot."""
+    import datasets
     from imitation.data import serialize
 
     out = Path(out_dir)
+    bars = datasets.is_progress_bar_enabled()
+    datasets.disable_progress_bars()  # a bar for writing a handful of episodes is noise
     try:
         out.mkdir(parents=True, exist_ok=True)
         serialize.save(out / TRAJECTORIES, demo_set.trajectories)
         (out / MANIFEST).write_text(json.dumps(demo_set.manifest, indent=1))
     except OSError as error:
         raise UserError(f"cannot write the demos to {out}: {error.strerror or error}") from None
+    finally:
+        if bars:
+            datasets.enable_progress_bars()
     if plot:
         plot_demos(demo_set, out / PLOT)
 
@@ -253,11 +258,14 @@ def plot_demos(demo_set: DemoSet, path: str | os.PathLike) -> None:
         wrist = np.asarray(d["wrist_world"])
         tool = np.asarray(d["tool_path_world"])
         axes.plot(*wrist.T, color=colour, alpha=0.45, linestyle="--", linewidth=1)
+        if d.get("truth_wrist_world"):
+            axes.plot(*np.asarray(d["truth_wrist_world"]).T, color="black", alpha=0.5, linestyle=":", linewidth=1)
         axes.plot(*tool.T, color=colour, linewidth=2, label=f"demo {d['index']} ({'ok' if d['replay_success'] else 'failed'})")
         axes.scatter(*np.asarray(d["goal"]), color=colour, marker="s", s=40, edgecolor="black")
     axes.scatter(*shelf.START_POSITION, color="black", marker="o", s=40, label="start")
     axes.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", xlim=(0.1, 0.7), ylim=(-0.3, 0.3), zlim=(0.0, 0.6))
-    axes.set_title("demonstrations: wrist paths (dashed) and replayed tool paths")
+    truth = any(d.get("truth_wrist_world") for d in demo_set.demos)
+    axes.set_title("demos: estimated wrist (dashed)" + (", true wrist (dotted)" if truth else "") + ", replayed tool (solid)")
     axes.legend(loc="upper left", fontsize=7)
     axes.view_init(elev=20, azim=-125)
     figure.tight_layout()
@@ -381,19 +389,18 @@ def _check_arm(path: Path, metadata: dict[str, Any]) -> None:
 def _arm_lengths(
     metadata: dict[str, Any], given: tuple[float | None, float | None], notes: list[str]
 ) -> tuple[float, float]:
-    """The session's arm lengths, else the given ones, else adult averages (noted unless stated)."""
+    """The session's arm lengths, else the given ones, else adult averages (with a note)."""
     from watchdemo.pose.run import DEFAULT_LOWER_ARM_M, DEFAULT_UPPER_ARM_M
 
-    lengths = []
-    for key, value, default in (("upper_arm_m", given[0], DEFAULT_UPPER_ARM_M), ("lower_arm_m", given[1], DEFAULT_LOWER_ARM_M)):
-        if metadata.get(key) is not None:
-            lengths.append(float(metadata[key]))
-        elif value is not None:
-            lengths.append(float(value))
-        else:
-            lengths.append(default)
-            notes.append(f"the session does not state {key}: assumed {default} m (adult average; give --upper-arm/--lower-arm)")
-    return lengths[0], lengths[1]
+    stated = (metadata.get("upper_arm_m"), metadata.get("lower_arm_m"))
+    defaults = (DEFAULT_UPPER_ARM_M, DEFAULT_LOWER_ARM_M)
+    upper, lower = (s if s is not None else g if g is not None else d for s, g, d in zip(stated, given, defaults))
+    if None in stated and None in given:
+        notes.append(
+            f"the session does not state both arm lengths: using upper {upper} m, lower {lower} m "
+            "(adult averages where missing; give --upper-arm/--lower-arm)"
+        )
+    return float(upper), float(lower)
 
 
 class _Truth:
@@ -413,11 +420,14 @@ class _Truth:
         except (OSError, KeyError, ValueError) as error:
             raise UserError(f"{path}: not a virtual-watch truth file ({error})") from None
 
-    def wrist_error_cm(self, clock_s: np.ndarray, wrist_world: np.ndarray) -> float | None:
-        """Mean distance (cm) from estimated wrist positions to the truth at the same datagrams."""
+    def compare(self, clock_s: np.ndarray, wrist_world: np.ndarray) -> dict[str, Any]:
+        """The true wrist path at the same datagrams, and the mean distance (cm) to the estimate."""
         index = np.clip(np.searchsorted(self.clock_s, clock_s), 0, len(self.clock_s) - 1)
         matched = np.abs(self.clock_s[index] - clock_s) < 1e-6
         if not matched.any():
-            return None
+            return {"wrist_error_cm": None, "truth_wrist_world": None}
         error = np.linalg.norm(wrist_world[matched] - self.wrist_world[index[matched]], axis=1)
-        return round(100.0 * float(error.mean()), 2)
+        return {
+            "wrist_error_cm": round(100.0 * float(error.mean()), 2),
+            "truth_wrist_world": np.round(self.wrist_world[index[matched]], 4).tolist(),
+        }
