@@ -108,7 +108,7 @@ def sample_subject(rng: np.random.Generator) -> Subject:
         pressure_noise_hpa=rng.uniform(0.005, 0.02),
         pressure_drift_hpa_per_sqrt_s=rng.uniform(0.001, 0.004),
         dt_min_s=rng.uniform(0.0035, 0.0045),
-        dt_mean_extra_s=rng.uniform(0.006, 0.009),
+        dt_mean_extra_s=rng.uniform(0.0075, 0.010),  # 69-91 Hz; the authors' data: 84 Hz
     )
     return Subject(
         upper_arm_m=rng.uniform(0.27, 0.34),
@@ -116,7 +116,7 @@ def sample_subject(rng: np.random.Generator) -> Subject:
         watch_offset_m=rng.uniform(0.02, 0.05),
         mount=NOMINAL_MOUNT @ tilt,
         heading_rad=rng.uniform(-np.pi, np.pi),
-        speed=rng.uniform(0.75, 1.3),
+        speed=rng.uniform(0.75, 1.2),
         sensor=sensor,
     )
 
