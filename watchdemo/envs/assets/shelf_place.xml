@@ -14,7 +14,7 @@
 -->
 <mujoco model="shelf_place">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.005" integrator="implicitfast" cone="elliptic"/>
+  <option timestep="0.005" integrator="implicitfast" cone="pyramidal"/>
   <size memory="2M"/>
 
   <visual>
