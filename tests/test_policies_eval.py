@@ -1,0 +1,76 @@
+"""Evaluation on the real env: the scripted expert as a known-good policy, path metrics, the CLI's JSON."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from watchdemo.cli import main
+from watchdemo.policies import metrics
+from watchdemo.policies.config import TrainConfig
+from watchdemo.policies.evaluate import evaluate
+from watchdemo.policies.train import train
+
+SUMMARY_KEYS = {
+    "run", "algo", "goals", "perturb", "n_goals", "success_rate", "placement_error_cm_median",
+    "placement_error_cm_mean", "collision_rate", "release_rate", "path_length_m_mean", "jerk_mean", "dtw",
+}
+
+
+@pytest.fixture(scope="module")
+def scripted_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "scripted"
+    train(TrainConfig(algo="scripted"), None, run)
+    return run
+
+
+def test_the_scripted_expert_places_every_between_goal_without_collisions(scripted_run):
+    evaluation = evaluate(scripted_run, "between")
+    summary = evaluation.summary()
+    assert set(summary) == SUMMARY_KEYS
+    assert summary["n_goals"] == 4 and summary["success_rate"] == 1.0 and summary["collision_rate"] == 0.0
+    assert summary["placement_error_cm_median"] < 1.0
+    # Its lift-and-reach path is human-like to within several centimetres, and about half a metre long.
+    assert 0.5 < summary["dtw"] < 12 and 0.3 < summary["path_length_m_mean"] < 0.8
+    for result in evaluation.results:
+        assert np.linalg.norm(result.tool_path[-1] - result.goal) < 0.03  # the path ends where it lets go
+
+
+def test_a_perturbed_evaluation_differs_and_is_reproducible(scripted_run):
+    clean = evaluate(scripted_run, "uniform:5")
+    first, second = evaluate(scripted_run, "uniform:5", perturb=True), evaluate(scripted_run, "uniform:5", perturb=True)
+    assert [r.placement_error for r in first.results] == [r.placement_error for r in second.results]
+    assert [r.placement_error for r in first.results] != [r.placement_error for r in clean.results]
+
+
+def test_dtw_is_zero_for_the_same_path_the_offset_for_a_shifted_one_and_ignores_speed():
+    t = np.linspace(0, 1, 30)[:, None]
+    path = np.hstack([t, np.sin(3 * t), t**2])
+    assert metrics.dtw_distance(path, path) == pytest.approx(0.0, abs=1e-9)
+    # A 5 cm offset: at most 5 cm (the diagonal alignment), a little less where warping helps.
+    assert 0.04 < metrics.dtw_distance(path, path + [0.0, 0.0, 0.05]) <= 0.05 + 1e-9
+    slow = np.hstack([t**3, np.sin(3 * t**3), t**6])  # same curve, travelled at another speed
+    assert metrics.dtw_distance(path, slow) < 0.01
+
+
+def test_path_length_and_jerk_of_a_constant_velocity_line():
+    line = np.outer(np.arange(11), [0.03, 0.04, 0.0])
+    assert metrics.path_length(line) == pytest.approx(0.5)
+    assert metrics.mean_jerk(line, dt=0.1) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_eval_cli_prints_one_json_line_last_and_writes_plots_and_a_video(scripted_run, tmp_path, capsys):
+    code = main(["eval", "--policy", str(scripted_run), "--goals", "between", "--json",
+                 "--plots", str(tmp_path / "plots"), "--video", str(tmp_path / "v.gif")])
+    assert code == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    summary = json.loads(lines[-1])
+    assert set(summary) == SUMMARY_KEYS and summary["success_rate"] == 1.0
+    assert (tmp_path / "plots" / "paths.png").stat().st_size > 10_000
+    assert (tmp_path / "plots" / "errors.png").stat().st_size > 10_000
+    from PIL import Image
+
+    with Image.open(tmp_path / "v.gif") as gif:
+        assert gif.n_frames > 20 and gif.size == (320, 240)  # (still frames are merged)
