@@ -1,0 +1,151 @@
+"""The paper's learning task (section V.B), over several seeds: GAIL with and without each aid, and baselines.
+
+Every variant is trained on the same six demonstrations (default: the virtual human's true wrist
+paths, ``--demos virtual``; give a ``watchdemo demos build`` folder to use the watch pipeline's),
+then evaluated on ``between`` (the paper's green goals) and ``uniform:50`` (50 unseen goals), each
+clean and perturbed (action noise 0.3, start jitter 5 cm). The table gives the mean and the
+standard deviation over seeds of success rate, median placement error, collision rate and DTW
+distance to the virtual human's paths.
+
+    python experiments/learning_task.py --quick          # smaller budget, 3 seeds
+    python experiments/learning_task.py --seeds 0 1 2 3 4
+
+Runs go to ``experiments/results/tmp/learning_task/`` (git-ignored) and are reused when present (delete them to
+retrain), so an interrupted benchmark picks up where it stopped. Results: ``learning_task.json`` and
+``learning_task.md`` in ``experiments/results/`` (``_quick`` suffixed with ``--quick``), rewritten
+after every run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from watchdemo.policies.config import TrainConfig
+from watchdemo.policies.demos import load_demonstrations
+from watchdemo.policies.evaluate import evaluate
+from watchdemo.policies.runs import SUMMARY
+from watchdemo.policies.train import train
+
+RESULTS = Path(__file__).with_name("results")
+
+#: Variant name -> TrainConfig settings. "gail" is the default configuration; the "gail-no-*"
+#: variants switch one aid off, "gail+*" switch an extra one on.
+VARIANTS = {
+    "gail": {},
+    "gail-no-task-term": {"task_weight": 0.0},
+    "gail-no-relabel": {"relabel": "none"},
+    "gail-plain": {"task_weight": 0.0, "relabel": "none"},
+    "gail+hindsight": {"relabel": "hindsight+shift"},
+    "gail+normalize": {"normalize": True},
+    "gail+warm-start": {"warm_start_epochs": 50},
+    "bc": {"algo": "bc"},
+    "bc-no-relabel": {"algo": "bc", "relabel": "none"},
+    "ppo-task-term": {"algo": "ppo"},
+    "scripted": {"algo": "scripted"},
+}
+#: Evaluation settings: (goal set, perturbed).
+SETTINGS = (("between", False), ("between", True), ("uniform:50", False), ("uniform:50", True))
+#: Figures aggregated over seeds.
+FIGURES = ("success_rate", "placement_error_cm_median", "collision_rate", "dtw")
+
+
+def run_one(variant: str, seed: int, timesteps: int, demos, runs: Path) -> list[dict]:
+    """Train (unless already trained) and evaluate one variant with one seed in every setting."""
+    settings = {"timesteps": timesteps, **VARIANTS[variant], "seed": seed}
+    run = runs / f"{variant}-seed{seed}"
+    if not (run / SUMMARY).is_file():  # written last: the run is complete
+        train(TrainConfig(**settings), demos, run)
+    trained = json.loads((run / SUMMARY).read_text())
+    rows = []
+    for goals, perturb in SETTINGS:
+        summary = evaluate(run, goals, perturb=perturb).summary()
+        rows.append({"variant": variant, "seed": seed, "train_seconds": trained.get("seconds"), **summary})
+    return rows
+
+
+def aggregate(rows: list[dict]) -> list[dict]:
+    """Mean and standard deviation over seeds of each figure, per variant and setting."""
+    table = []
+    for variant in dict.fromkeys(r["variant"] for r in rows):
+        for goals, perturb in SETTINGS:
+            group = [r for r in rows if r["variant"] == variant and r["goals"] == goals and r["perturb"] == perturb]
+            if not group:
+                continue
+            entry = {"variant": variant, "goals": goals, "perturb": perturb, "seeds": len(group)}
+            for figure in FIGURES:
+                values = np.array([r[figure] for r in group], dtype=float)
+                entry[figure] = {"mean": float(values.mean()), "std": float(values.std())}
+            table.append(entry)
+    return table
+
+
+def markdown(table: list[dict], meta: dict) -> str:
+    """The aggregated table as Markdown, one line per variant and setting."""
+    lines = [
+        "# Learning task: placing the cube on unseen shelf goals",
+        "",
+        f"Command: `{meta['command']}`. Demos: {meta['demos']} (6). GAIL/PPO budget: {meta['timesteps']} steps. "
+        f"Seeds: {meta['seeds']}. Mean ± std over seeds. Wall time: {meta['seconds'] / 60:.0f} min.",
+        "",
+        "| variant | goals | perturbed | seeds | success | median error (cm) | collisions | DTW to human (cm) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for e in table:
+        cells = [
+            f"{e['success_rate']['mean']:.0%} ± {e['success_rate']['std']:.0%}",
+            f"{e['placement_error_cm_median']['mean']:.2f} ± {e['placement_error_cm_median']['std']:.2f}",
+            f"{e['collision_rate']['mean']:.0%} ± {e['collision_rate']['std']:.0%}",
+            f"{e['dtw']['mean']:.1f} ± {e['dtw']['std']:.1f}",
+        ]
+        lines.append(f"| {e['variant']} | {e['goals']} | {'yes' if e['perturb'] else 'no'} | {e['seeds']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="smaller GAIL/PPO budget (60k steps) for a fast look")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds (default 0 1 2)")
+    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS), help="which variants")
+    parser.add_argument("--demos", default="virtual", help="demos folder or built-in set (default virtual)")
+    parser.add_argument("--timesteps", type=int, help="GAIL/PPO budget (default 200000, or 60000 with --quick)")
+    args = parser.parse_args()
+    timesteps = args.timesteps or (60_000 if args.quick else TrainConfig().timesteps)
+    suffix = "_quick" if args.quick else ""
+    runs = RESULTS / "tmp" / f"learning_task{suffix}"
+    demos = load_demonstrations(args.demos)
+    started = time.perf_counter()
+    rows: list[dict] = []
+    meta = {
+        "command": "python experiments/learning_task.py " + " ".join(
+            (["--quick"] if args.quick else []) + ["--seeds", *map(str, args.seeds)] + ["--demos", args.demos]
+            + (["--timesteps", str(args.timesteps)] if args.timesteps else [])
+            + (["--variants", *args.variants] if args.variants != list(VARIANTS) else [])
+        ),
+        "demos": args.demos,
+        "timesteps": timesteps,
+        "seeds": args.seeds,
+    }
+    for variant in args.variants:
+        for seed in args.seeds if variant != "scripted" else args.seeds[:1]:
+            rows += run_one(variant, seed, timesteps, demos, runs)
+            table = aggregate(rows)
+            meta["seconds"] = time.perf_counter() - started
+            (RESULTS / f"learning_task{suffix}.json").write_text(json.dumps({"meta": meta, "table": table, "runs": rows}, indent=1))
+            (RESULTS / f"learning_task{suffix}.md").write_text(markdown(table, meta))
+            uniform = [r for r in rows[-4:] if r["goals"] == "uniform:50"]
+            print(
+                f"{variant} seed {seed}: uniform:50 success {uniform[0]['success_rate']:.0%} "
+                f"(perturbed {uniform[1]['success_rate']:.0%}), median error {uniform[0]['placement_error_cm_median']:.2f} cm, "
+                f"collisions {uniform[0]['collision_rate']:.0%}",
+                flush=True,
+            )
+    print(markdown(aggregate(rows), meta))
+
+
+if __name__ == "__main__":
+    main()
