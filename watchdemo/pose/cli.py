@@ -105,6 +105,8 @@ def _register_train(commands: argparse._SubParsersAction) -> None:
     model.add_argument("--arch", choices=("lstm", "ff"), default="lstm", help="network (default: %(default)s)")
     model.add_argument("--target", choices=TARGET_CHOICES, default="sixd", help="prediction target (default: %(default)s)")
     model.add_argument("--window", type=_positive_int, default=8, help="datagrams per LSTM window (default: %(default)s)")
+    model.add_argument("--stateful", action="store_true",
+                       help="LSTM that carries its state along the whole recording instead of windows (as the default model)")
     model.add_argument("--hidden", type=_positive_int, default=64, help="LSTM units per layer (default: %(default)s)")
     model.add_argument("--no-arm-lengths", action="store_true", help="do not give the arm lengths as inputs")
     fit = parser.add_argument_group("optimisation")
@@ -134,7 +136,9 @@ def _train(args: argparse.Namespace) -> int:
     if args.arch == "ff":
         model_config = PoseModelConfig.paper_ff(args.target)
     else:
-        model_config = PoseModelConfig(target=args.target, window=args.window, lstm_hidden=args.hidden)
+        model_config = PoseModelConfig(
+            target=args.target, window=args.window, stateful=args.stateful, lstm_hidden=args.hidden
+        )
     model_config = dataclasses.replace(model_config, with_arm_lengths=not args.no_arm_lengths)
     training = TrainingConfig(
         learning_rate=args.lr, batch_size=args.batch_size, max_epochs=args.epochs, patience=args.patience,

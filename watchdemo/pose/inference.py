@@ -32,6 +32,8 @@ DEFAULT_MODEL = "default_model.pt"
 OFFLINE_MC_SAMPLES = 30
 #: MC samples per datagram when streaming (the seed paper's 150).
 STREAM_MC_SAMPLES = 150
+#: Rows times MC samples per call of the head: bounds memory on long recordings.
+_HEAD_BATCH = 32768
 #: Wrist clusters count as separate when their centres are this far apart (metres) ...
 MULTIMODAL_MIN_SEPARATION_M = 0.08
 #: ... and this many pooled standard deviations apart (Ashman's D) ...
@@ -108,14 +110,13 @@ class PosePredictor:
         mc_samples: int = OFFLINE_MC_SAMPLES,
         calibration: Calibration | None = None,
         return_samples: bool = False,
-        batch_size: int = 4096,
     ) -> PoseResult:
-        """Arm pose at every datagram of a recording ``(N, 28)``, batched over all its windows.
+        """Arm pose at every datagram of a recording ``(N, 28)``, batched over the whole recording.
 
-        All datagrams are seen by the same ``mc_samples`` thinned networks (dropout masks), so
-        ``wrist_samples[:, k]`` is one coherent trajectory.
         The calibration is the watch's own (fields 23..27) or estimated from the recording unless
-        given. ``mc_samples = 0`` switches dropout off (one deterministic pass, zero spread).
+        given. All datagrams are seen by the same ``mc_samples`` thinned networks (dropout masks),
+        so ``wrist_samples[:, k]`` is one coherent trajectory. ``mc_samples = 0`` switches dropout
+        off (one deterministic pass, zero spread).
         """
         fields = np.asarray(fields, dtype=np.float32)
         if fields.ndim != 2 or fields.shape[1] != len(IMU_INDEX) or len(fields) == 0:
@@ -123,7 +124,7 @@ class PosePredictor:
         calibration = calibration or calibrate(fields)
         features = self.features(fields, upper_arm_m, lower_arm_m, calibration)
         starts = np.zeros(len(features), dtype=np.int64)
-        return self.predict_rows(features, starts, upper_arm_m, lower_arm_m, mc_samples, return_samples, batch_size)
+        return self.predict_rows(features, starts, upper_arm_m, lower_arm_m, mc_samples, return_samples)
 
     def predict_rows(
         self,
@@ -133,7 +134,6 @@ class PosePredictor:
         lower_arm_m,
         mc_samples: int = OFFLINE_MC_SAMPLES,
         return_samples: bool = False,
-        batch_size: int = 4096,
         rows: np.ndarray | None = None,
     ) -> PoseResult:
         """Arm pose at ``rows`` (default: all) of feature rows that may span several recordings.
@@ -143,29 +143,31 @@ class PosePredictor:
         rows = np.arange(len(features)) if rows is None else np.asarray(rows)
         upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
         lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
-        tensor = torch.from_numpy(np.ascontiguousarray(features, dtype=np.float32))
+        trunk = self._trunk_features(torch.from_numpy(np.ascontiguousarray(features, dtype=np.float32)), sequence_start, rows)
         masks = self.model.dropout_masks(mc_samples) if mc_samples > 0 else None
         parts = []
-        chunk = max(batch_size // max(mc_samples, 1), 1)
+        chunk = max(_HEAD_BATCH // max(mc_samples, 1), 1)
         for first in range(0, len(rows), chunk):
             ends = rows[first : first + chunk]
-            windows = tensor[torch.from_numpy(window_indices(ends, sequence_start, self.window))]
-            parts.append(self._summarise(windows, upper[ends], lower[ends], mc_samples, return_samples, masks))
+            values = self.model.sample_head(trunk[first : first + chunk], mc_samples, masks)
+            parts.append(_summarise(self.model.config.target, values, upper[ends], lower[ends], return_samples))
         return _concatenate(parts)
 
-    def _summarise(self, windows, upper_len, lower_len, mc_samples, return_samples, masks=None) -> PoseResult:
-        values = self.model.sample(windows, mc_samples, masks).numpy()  # (S, B, size)
-        elbow, wrist = decode_positions(self.model.config.target, values, upper_len[None], lower_len[None])
-        elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
-        return PoseResult(
-            wrist_mean=wrist.mean(axis=1),
-            elbow_mean=elbow.mean(axis=1),
-            wrist_std=wrist.std(axis=1),
-            elbow_std=elbow.std(axis=1),
-            multimodal=multimodal(wrist),
-            wrist_samples=wrist.astype(np.float32) if return_samples else None,
-            elbow_samples=elbow.astype(np.float32) if return_samples else None,
-        )
+    @torch.no_grad()
+    def _trunk_features(self, features: torch.Tensor, sequence_start: np.ndarray, rows: np.ndarray) -> torch.Tensor:
+        """Deterministic trunk output at ``rows``: per window, or along each whole recording."""
+        self.model.eval()
+        if self.model.config.stateful:
+            output = torch.empty(len(features), self.model.config.lstm_hidden)
+            starts = np.flatnonzero(sequence_start == np.arange(len(features)))
+            for start, stop in zip(starts, list(starts[1:]) + [len(features)]):
+                output[start:stop] = self.model.trunk_sequence(features[None, start:stop])[0][0]
+            return output[torch.from_numpy(rows)]
+        parts = []
+        for first in range(0, len(rows), 8192):
+            index = window_indices(rows[first : first + 8192], sequence_start, self.window)
+            parts.append(self.model.trunk(features[torch.from_numpy(index)]))
+        return torch.cat(parts)
 
     def stream(
         self,
@@ -199,8 +201,10 @@ class StreamingPredictor:
         self.mc_samples = mc_samples
         self.calibration = calibration
         self._rows: collections.deque[np.ndarray] = collections.deque(maxlen=predictor.window)
+        self._state: tuple[torch.Tensor, torch.Tensor] | None = None
         self._lengths = (np.array([self.upper_arm_m]), np.array([self.lower_arm_m]))
 
+    @torch.no_grad()
     def push(self, fields: np.ndarray, return_samples: bool = False) -> PoseResult:
         """Pose at this datagram ``(28,)``: a :class:`PoseResult` with ``N = 1``."""
         fields = np.asarray(fields, dtype=np.float32).reshape(1, -1)
@@ -208,13 +212,19 @@ class StreamingPredictor:
         row = self.predictor.features(fields, self.upper_arm_m, self.lower_arm_m, calibration)[0]
         if calibration is _UNCALIBRATED:
             row[_REL_PRESSURE] = 0.0  # no chest reference yet
-        if not self._rows:
-            self._rows.extend([row] * self._rows.maxlen)
+        model = self.predictor.model
+        if model.config.stateful:
+            output, self._state = model.trunk_sequence(torch.from_numpy(row)[None, None], self._state)
+            trunk = output[0]
         else:
-            self._rows.append(row)
-        windows = torch.from_numpy(np.stack(self._rows))[None]
+            if not self._rows:
+                self._rows.extend([row] * self._rows.maxlen)
+            else:
+                self._rows.append(row)
+            trunk = model.trunk(torch.from_numpy(np.stack(self._rows))[None])
+        values = model.sample_head(trunk, self.mc_samples)
         upper, lower = self._lengths
-        return self.predictor._summarise(windows, upper, lower, self.mc_samples, return_samples)
+        return _summarise(model.config.target, values, upper, lower, return_samples)
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, chest_pressure_hpa=0.0, source="none")
@@ -256,6 +266,21 @@ def _masked_var(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     count = mask.sum(axis=1)
     mean = np.where(mask, values, 0.0).sum(axis=1) / np.maximum(count, 1)
     return np.where(mask, (values - mean[:, None]) ** 2, 0.0).sum(axis=1) / np.maximum(count, 1)
+
+
+def _summarise(target: str, values: torch.Tensor, upper_len, lower_len, return_samples: bool) -> PoseResult:
+    """Positions, spread and multimodality of target samples ``(S, B, size)``."""
+    elbow, wrist = decode_positions(target, values.numpy(), upper_len[None], lower_len[None])
+    elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
+    return PoseResult(
+        wrist_mean=wrist.mean(axis=1),
+        elbow_mean=elbow.mean(axis=1),
+        wrist_std=wrist.std(axis=1),
+        elbow_std=elbow.std(axis=1),
+        multimodal=multimodal(wrist),
+        wrist_samples=wrist.astype(np.float32) if return_samples else None,
+        elbow_samples=elbow.astype(np.float32) if return_samples else None,
+    )
 
 
 def _concatenate(parts: list[PoseResult]) -> PoseResult:

@@ -40,6 +40,9 @@ class PoseModelConfig:
         target: one of :data:`watchdemo.pose.targets.TARGETS`.
         with_arm_lengths: whether the arm lengths are inputs (22 features) or not (20).
         window: rows per window (the LSTM's sequence length; 1 for ``ff``).
+        stateful: ``lstm`` only: instead of windows, run over the whole recording and carry the
+            state from datagram to datagram (trained on long chunks; see :mod:`.training`). This
+            gives the LSTM seconds of context at the cost of one LSTM step per datagram.
         lstm_hidden, lstm_layers: LSTM trunk size.
         head_hidden, head_layers: dense SELU layers of the head.
         dropout: dropout probability after every head layer (also used for MC dropout).
@@ -49,6 +52,7 @@ class PoseModelConfig:
     target: str = "sixd"
     with_arm_lengths: bool = True
     window: int = 8
+    stateful: bool = False
     lstm_hidden: int = 64
     lstm_layers: int = 2
     head_hidden: int = 128
@@ -59,6 +63,8 @@ class PoseModelConfig:
         if self.arch not in ("lstm", "ff"):
             raise ValueError(f"unknown architecture {self.arch!r}; choose lstm or ff")
         check_target(self.target)
+        if self.stateful and self.arch != "lstm":
+            raise ValueError("only the lstm architecture can be stateful")
 
     @property
     def n_features(self) -> int:
@@ -107,6 +113,16 @@ class PoseModel(nn.Module):
         output, _ = self.lstm(x)
         return output[:, -1]
 
+    def trunk_sequence(
+        self, rows: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None
+    ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """Stateful trunk: features ``(B, T, width)`` of consecutive raw rows ``(B, T, F)``.
+
+        Returns the LSTM's output at every step and its final state, to continue from.
+        """
+        output, state = self.lstm((rows - self.feature_mean) / self.feature_std, state)
+        return output, state
+
     def head(self, features: torch.Tensor, masks: list[torch.Tensor] | None = None) -> torch.Tensor:
         """Standardised target values from trunk features.
 
@@ -143,15 +159,17 @@ class PoseModel(nn.Module):
         ]
 
     @torch.no_grad()
-    def sample(self, windows: torch.Tensor, mc_samples: int, masks: list[torch.Tensor] | None = None) -> torch.Tensor:
+    def sample_head(
+        self, features: torch.Tensor, mc_samples: int, masks: list[torch.Tensor] | None = None
+    ) -> torch.Tensor:
         """Raw target values ``(S, B, size)`` of ``S = mc_samples`` thinned networks, in one batch.
 
-        Every window of the batch is seen by the same ``S`` networks (their dropout masks are drawn
-        here unless given), so the samples of consecutive windows form coherent trajectories.
-        ``mc_samples = 0`` gives one deterministic pass (dropout off), shaped ``(1, B, size)``.
+        ``features`` ``(B, width)`` come from the trunk. Every row of the batch is seen by the same
+        ``S`` networks (dropout masks drawn here unless given), so the samples of consecutive rows
+        form coherent trajectories. ``mc_samples = 0`` gives one deterministic pass (dropout off),
+        shaped ``(1, B, size)``.
         """
         self.eval()
-        features = self.trunk(windows)
         if mc_samples <= 0:
             return self.unstandardize(self.head(features))[None]
         masks = masks if masks is not None else self.dropout_masks(mc_samples)

@@ -2,9 +2,14 @@
 
 Defaults are the seed paper's (Adam, learning rate 1e-3, mean absolute error, at most 200 epochs,
 stop after 10 epochs without improvement of the validation loss); the best epoch's weights are kept.
-An epoch may be a random subset of the training windows (``rows_per_epoch``) so that early stopping
+An epoch may be a random subset of the training rows (``rows_per_epoch``) so that early stopping
 looks often on large data sets, and a wall-clock budget (``max_minutes``) bounds training on a busy
 CPU. Validation subjects must not be training subjects: the caller splits by subject.
+
+Window models learn from one window per labelled row. Stateful LSTMs learn from chunks of
+``chunk_length`` consecutive rows that start anywhere in a recording with a zero state; the first
+``burn_in`` rows of a chunk only warm the state up and carry no loss. They are validated the way
+they run: over each whole recording from its start.
 """
 
 from __future__ import annotations
@@ -34,6 +39,9 @@ class TrainingConfig:
     rows_per_epoch: int | None = None
     max_minutes: float | None = None
     seed: int = 0
+    chunk_length: int = 128
+    burn_in: int = 32
+    chunks_per_batch: int = 32
 
 
 @dataclasses.dataclass
@@ -47,21 +55,77 @@ class TrainingResult:
 
 
 class WindowSampler:
-    """Windows of a :class:`PoseDataset` as model inputs and standardised targets (torch tensors)."""
+    """Windows of a :class:`PoseDataset` as model inputs and standardised targets (torch tensors).
 
-    def __init__(self, data: PoseDataset, config: PoseModelConfig, targets: np.ndarray):
-        columns = config.n_features
-        self.features = torch.from_numpy(np.ascontiguousarray(data.features[:, :columns]))
+    A batch is a set of labelled rows: their windows ``(B, window, F)`` and targets ``(B, size)``.
+    """
+
+    def __init__(self, data: PoseDataset, config: PoseModelConfig, targets: np.ndarray, training: TrainingConfig):
+        self.features = torch.from_numpy(np.ascontiguousarray(data.features[:, : config.n_features]))
         self.targets = torch.from_numpy(targets)
         self.sequence_start = data.sequence_start
         self.window = config.window
+        self.batch_size = training.batch_size
 
-    def __len__(self) -> int:
-        return len(self.targets)
+    def epoch(self, rng: np.random.Generator, rows: int) -> list[np.ndarray]:
+        """Batches of row ids covering ``rows`` random labelled rows."""
+        ids = rng.permutation(len(self.targets))[:rows]
+        return [ids[i : i + self.batch_size] for i in range(0, len(ids), self.batch_size)]
 
-    def batch(self, rows: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        index = torch.from_numpy(window_indices(rows, self.sequence_start, self.window))
-        return self.features[index], self.targets[torch.from_numpy(rows)]
+    def batch(self, ids: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        index = torch.from_numpy(window_indices(ids, self.sequence_start, self.window))
+        return self.features[index], self.targets[torch.from_numpy(ids)]
+
+    def loss(self, model: PoseModel, ids: np.ndarray) -> torch.Tensor:
+        inputs, targets = self.batch(ids)
+        return torch.nn.functional.l1_loss(model(inputs), targets)
+
+    @torch.no_grad()
+    def validation_loss(self, model: PoseModel) -> float:
+        """Mean absolute error of the deterministic model on every window, standardised units."""
+        model.eval()
+        total, step = 0.0, self.batch_size * 8
+        for first in range(0, len(self.targets), step):
+            inputs, targets = self.batch(np.arange(first, min(first + step, len(self.targets))))
+            total += torch.nn.functional.l1_loss(model(inputs), targets, reduction="sum").item()
+        return total / self.targets.numel()
+
+
+class ChunkSampler:
+    """Chunks of consecutive rows for stateful LSTMs (see the module docstring)."""
+
+    def __init__(self, data: PoseDataset, config: PoseModelConfig, targets: np.ndarray, training: TrainingConfig):
+        self.features = torch.from_numpy(np.ascontiguousarray(data.features[:, : config.n_features]))
+        self.targets = torch.from_numpy(targets)
+        self.bounds = data.recording_bounds()
+        self.length, self.burn_in = training.chunk_length, training.burn_in
+        self.chunks_per_batch = training.chunks_per_batch
+        starts = [np.arange(start, stop - self.length + 1) for start, stop in self.bounds if stop - start >= self.length]
+        if not starts:
+            raise ValueError(f"no recording is as long as a training chunk ({self.length} rows)")
+        self.starts = np.concatenate(starts)
+
+    def epoch(self, rng: np.random.Generator, rows: int) -> list[np.ndarray]:
+        """Batches of chunk starts covering about ``rows`` labelled rows."""
+        count = max(rows // (self.length - self.burn_in), 1)
+        starts = rng.choice(self.starts, size=count)
+        return [starts[i : i + self.chunks_per_batch] for i in range(0, count, self.chunks_per_batch)]
+
+    def loss(self, model: PoseModel, starts: np.ndarray) -> torch.Tensor:
+        index = torch.from_numpy(starts[:, None] + np.arange(self.length))
+        output, _ = model.trunk_sequence(self.features[index])
+        scored = slice(self.burn_in, None)
+        return torch.nn.functional.l1_loss(model.head(output[:, scored]), self.targets[index][:, scored])
+
+    @torch.no_grad()
+    def validation_loss(self, model: PoseModel) -> float:
+        """Mean absolute error over whole recordings, run from their start as at inference."""
+        model.eval()
+        total = 0.0
+        for start, stop in self.bounds:
+            output, _ = model.trunk_sequence(self.features[None, start:stop])
+            total += torch.nn.functional.l1_loss(model.head(output[0]), self.targets[start:stop], reduction="sum").item()
+        return total / self.targets.numel()
 
 
 def build_model(config: PoseModelConfig, train: PoseDataset) -> PoseModel:
@@ -82,32 +146,32 @@ def train_pose_model(
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     model = build_model(model_config, train)
-    standardize = lambda t: ((t - model.target_mean.numpy()) / model.target_std.numpy()).astype(np.float32)  # noqa: E731
-    train_windows = WindowSampler(train, model_config, standardize(_targets(model_config, train)))
-    val_windows = WindowSampler(val, model_config, standardize(_targets(model_config, val)))
+    sampler = ChunkSampler if model_config.stateful else WindowSampler
+    train_rows = sampler(train, model_config, _standardized_targets(model, train), config)
+    val_rows = sampler(val, model_config, _standardized_targets(model, val), config)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
-    rows_per_epoch = min(config.rows_per_epoch or len(train_windows), len(train_windows))
+    rows_per_epoch = min(config.rows_per_epoch or len(train), len(train))
 
     best_loss, best_epoch, best_state = float("inf"), -1, None
     history: list[dict[str, float]] = []
     start = time.monotonic()
-    epochs = tqdm(range(config.max_epochs), desc=f"train {model_config.arch}/{model_config.target}", disable=not progress)
+    name = f"train {model_config.arch}{'-stateful' if model_config.stateful else ''}/{model_config.target}"
+    epochs = tqdm(range(config.max_epochs), desc=name, disable=not progress)
     for epoch in epochs:
         model.train()
-        rows = rng.permutation(len(train_windows))[:rows_per_epoch]
-        total = 0.0
-        for first in range(0, len(rows), config.batch_size):
-            inputs, targets = train_windows.batch(rows[first : first + config.batch_size])
-            loss = torch.nn.functional.l1_loss(model(inputs), targets)
+        losses = []
+        for ids in train_rows.epoch(rng, rows_per_epoch):
+            loss = train_rows.loss(model, ids)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            total += loss.item() * len(targets)
-        val_loss = validation_loss(model, val_windows, config.batch_size * 8)
-        history.append({"epoch": epoch, "train_loss": total / len(rows), "val_loss": val_loss})
+            losses.append(loss.item())
+        train_loss = float(np.mean(losses))
+        val_loss = val_rows.validation_loss(model)
+        history.append({"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss})
         if val_loss < best_loss:
             best_loss, best_epoch, best_state = val_loss, epoch, copy.deepcopy(model.state_dict())
-        epochs.set_postfix(train=f"{total / len(rows):.4f}", val=f"{val_loss:.4f}", best=best_epoch)
+        epochs.set_postfix(train=f"{train_loss:.4f}", val=f"{val_loss:.4f}", best=best_epoch)
         out_of_time = config.max_minutes is not None and time.monotonic() - start > 60 * config.max_minutes
         if epoch - best_epoch >= config.patience or out_of_time:
             break
@@ -116,15 +180,9 @@ def train_pose_model(
     return TrainingResult(model=model, history=history, best_epoch=best_epoch, seconds=time.monotonic() - start)
 
 
-@torch.no_grad()
-def validation_loss(model: PoseModel, windows: WindowSampler, batch_size: int) -> float:
-    """Mean absolute error of the deterministic model on every window, standardised units."""
-    model.eval()
-    total = 0.0
-    for first in range(0, len(windows), batch_size):
-        inputs, targets = windows.batch(np.arange(first, min(first + batch_size, len(windows))))
-        total += torch.nn.functional.l1_loss(model(inputs), targets, reduction="sum").item()
-    return total / (len(windows) * windows.targets.shape[1])
+def _standardized_targets(model: PoseModel, data: PoseDataset) -> np.ndarray:
+    values = _targets(model.config, data)
+    return ((values - model.target_mean.numpy()) / model.target_std.numpy()).astype(np.float32)
 
 
 def _targets(config: PoseModelConfig, data: PoseDataset) -> np.ndarray:

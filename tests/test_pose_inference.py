@@ -1,0 +1,101 @@
+"""The shipped default model: accuracy on a held-out subject, streaming, MC spread and multimodality."""
+
+import datetime
+
+import numpy as np
+import pytest
+import torch
+
+from watchdemo.errors import UserError
+from watchdemo.pose.calibration import calibrate
+from watchdemo.pose.evaluation import dataset_errors
+from watchdemo.pose.inference import PosePredictor, multimodal
+from watchdemo.pose.sensors import simulate_watch
+from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+from watchdemo.pose.virtual_human import RELAXED, MotionBuilder, Phase, add_calibration, sample_subject
+from watchdemo.pose.virtual_session import make_session
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def predictor():
+    return PosePredictor.load()
+
+
+def test_default_model_is_far_better_than_a_constant_guess_on_held_out_subjects(predictor):
+    data = synthetic_dataset(subject_seeds("eval", 2, seed=99), SyntheticSpec(random_seconds=30, shelf_goals=0), progress=False)
+    wrist_error, elbow_error = dataset_errors(predictor, data, mc_samples=10)
+    elbow, wrist = data.positions()
+    scored = data.scored
+    guess = np.linalg.norm(wrist[scored] - wrist[scored].mean(0), axis=1) + np.linalg.norm(elbow[scored] - elbow[scored].mean(0), axis=1)
+    # The benchmark (experiments/train_default_pose.py) measures the real figure; this guards the pipeline.
+    assert (wrist_error + elbow_error).mean() < 0.5 * guess.mean()
+    assert elbow_error.mean() < wrist_error.mean()
+
+
+def test_streaming_matches_offline_prediction(predictor):
+    session = make_session(seconds=6, seed=31)
+    calibration = calibrate(session.fields)
+    lengths = (session.subject.upper_arm_m, session.subject.lower_arm_m)
+    offline = predictor.predict_session(session.fields, *lengths, mc_samples=0, calibration=calibration)
+    stream = predictor.stream(*lengths, mc_samples=0, calibration=calibration)
+    online = np.concatenate([stream.push(row).wrist_mean for row in session.fields])
+    np.testing.assert_allclose(online, offline.wrist_mean, atol=1e-5)
+    assert np.all(offline.wrist_std == 0)
+
+
+def test_mc_samples_are_returned_and_summarised(predictor):
+    session = make_session(seconds=3, seed=32)
+    result = predictor.predict_session(session.fields, 0.3, 0.25, mc_samples=40, return_samples=True)
+    n = len(session.fields)
+    assert result.wrist_samples.shape == (n, 40, 3) and result.elbow_samples.shape == (n, 40, 3)
+    np.testing.assert_allclose(result.wrist_mean, result.wrist_samples.mean(axis=1), atol=1e-5)
+    np.testing.assert_allclose(result.wrist_std, result.wrist_samples.std(axis=1), atol=1e-5)
+    assert result.multimodal.shape == (n,) and result.wrist_spread.shape == (n,)
+    assert np.all(result.wrist_std > 0)
+    # Elbows lie on the sphere of the upper arm's length about the shoulder (6-D rotation target).
+    np.testing.assert_allclose(np.linalg.norm(result.elbow_samples, axis=-1), 0.3, atol=1e-4)
+
+
+def test_bad_fields_are_a_user_error(predictor):
+    with pytest.raises(UserError, match="shape"):
+        predictor.predict_session(np.zeros((10, 5), np.float32), 0.3, 0.25)
+
+
+def test_multimodality_flag_finds_two_separate_clusters():
+    rng = np.random.default_rng(0)
+    one = rng.normal(0, 0.02, (1, 150, 3))
+    two = np.concatenate([rng.normal(0, 0.02, (1, 75, 3)), rng.normal([0.2, 0, 0], 0.02, (1, 75, 3))], axis=1)
+    close = np.concatenate([rng.normal(0, 0.02, (1, 75, 3)), rng.normal([0.03, 0, 0], 0.02, (1, 75, 3))], axis=1)
+    outlier = np.concatenate([rng.normal(0, 0.02, (1, 148, 3)), np.full((1, 2, 3), 0.5)], axis=1)
+    np.testing.assert_array_equal(multimodal(np.concatenate([one, two, close, outlier])), [False, True, False, False])
+
+
+def _held_pose_fields(joints_deg, seed: int):
+    """A calibrated recording that ends holding the arm still in one pose for three seconds."""
+    rng = np.random.default_rng(seed)
+    subject = sample_subject(rng)
+    builder = MotionBuilder(subject, rng, RELAXED)
+    add_calibration(builder, rng)
+    builder.move_joints(np.radians(joints_deg), 1.5, Phase.TRANSITION)
+    builder.hold(3.0, Phase.RANDOM)
+    stream = simulate_watch(builder.build(), subject, rng, datetime.datetime(2024, 1, 1))
+    return stream.fields, subject
+
+
+def test_an_ambiguous_pose_has_a_larger_spread_than_an_unambiguous_one(predictor):
+    # Arm hanging straight down: the forearm pointing down leaves the upper arm no other place.
+    # Forearm level and pointing forward: the elbow may hang at the side (bent 90 degrees) or the
+    # whole arm may be stretched forward; the watch reads nearly the same in both.
+    hanging = [5.0, -88.0, 0.0, 5.0, 0.0]
+    forearm_forward = [0.0, -60.0, 0.0, 60.0, 85.0]
+    spreads = {}
+    for name, joints in (("hanging", hanging), ("forward", forearm_forward)):
+        values = []
+        for seed in range(3):
+            fields, subject = _held_pose_fields(joints, seed)
+            result = predictor.predict_session(fields, subject.upper_arm_m, subject.lower_arm_m, mc_samples=150)
+            values.append(result.wrist_spread[-200:].mean())
+        spreads[name] = float(np.mean(values))
+    assert spreads["forward"] > 1.5 * spreads["hanging"], spreads

@@ -1,0 +1,58 @@
+"""A real small training run learns the arm pose, and models save and load safely."""
+
+import numpy as np
+import pytest
+import torch
+
+from watchdemo.pose.evaluation import dataset_errors
+from watchdemo.pose.inference import PosePredictor
+from watchdemo.pose.models import PoseModel, PoseModelConfig
+from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+from watchdemo.pose.training import TrainingConfig, train_pose_model
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def data():
+    spec = SyntheticSpec(random_seconds=15, shelf_goals=0)
+    train = synthetic_dataset(subject_seeds("train", 12), spec, progress=False)
+    val = synthetic_dataset(subject_seeds("val", 2), SyntheticSpec(random_seconds=20, shelf_goals=0), progress=False)
+    return train, val
+
+
+def _constant_guess_error(train, val) -> float:
+    """Combined error (m) of always predicting the training set's mean elbow and wrist."""
+    elbow, wrist = train.positions()
+    true_elbow, true_wrist = val.positions()
+    scored = val.scored
+    wrist_error = np.linalg.norm(true_wrist[scored] - wrist.mean(0), axis=1)
+    elbow_error = np.linalg.norm(true_elbow[scored] - elbow.mean(0), axis=1)
+    return float((wrist_error + elbow_error).mean() / 2)
+
+
+@pytest.mark.parametrize(
+    "config",
+    [PoseModelConfig(), PoseModelConfig(stateful=True), PoseModelConfig.paper_ff("xyz")],
+    ids=["lstm-window", "lstm-stateful", "ff-xyz"],
+)
+def test_training_beats_a_constant_guess_on_held_out_subjects(data, config):
+    train, val = data
+    training = TrainingConfig(max_epochs=4, rows_per_epoch=40_000, chunks_per_batch=8)
+    result = train_pose_model(config, train, val, training, progress=False)
+    wrist_error, elbow_error = dataset_errors(PosePredictor(result.model), val, mc_samples=0)
+    combined = float((wrist_error + elbow_error).mean() / 2)
+    assert combined < 0.75 * _constant_guess_error(train, val)
+
+
+def test_saved_model_loads_with_weights_only_and_predicts_the_same(data, tmp_path):
+    train, val = data
+    result = train_pose_model(PoseModelConfig(), train, val, TrainingConfig(max_epochs=1, rows_per_epoch=5000), progress=False)
+    path = tmp_path / "model.pt"
+    result.model.save(path, {"name": "tiny"})
+    payload = torch.load(path, weights_only=True)  # plain tensors and values only: no pickled code
+    assert payload["config"]["target"] == "sixd"
+    loaded, metadata = PoseModel.load(path)
+    assert metadata == {"name": "tiny"}
+    windows = torch.from_numpy(val.features[:80].reshape(10, 8, 22))
+    torch.testing.assert_close(loaded.sample_head(loaded.trunk(windows), 0), result.model.sample_head(result.model.trunk(windows), 0))
