@@ -350,6 +350,7 @@ def _session_demos(
                 "path_world": np.round(path_found.path, 4).tolist(),
                 "start_correction_m": round(path_found.start_correction_m, 4),
                 "goal_correction_m": round(path_found.goal_correction_m, 4),
+                "clearance_correction_m": round(path_found.clearance_correction_m, 4),
                 "time_scale": round(path_found.time_scale, 3),
                 "_path": path_found.path,
                 "_clock": times[rows],

@@ -10,7 +10,9 @@ Steps, each one plain and stated in the demo's record (nothing is corrected sile
    on (board top plus half the cube) and kept inside the shelf's walls.
 4. Anchor: the robot starts every episode with the cube at the env's start position and must end
    at the goal, so the path's two ends are moved there, the offsets blended in smoothly over the
-   demo (minimum-jerk weights); the size of both corrections is recorded.
+   demo (minimum-jerk weights); the size of both corrections is recorded. Where the pose
+   model's error would run the path into the shelf's panels, it is kept in front of them until it
+   is level with the goal's compartment (the largest such move is recorded too).
 5. Time: resample to the env's control period, slower where the path is faster than the arm can
    follow, faster where it is longer than the episode allows (the factor is recorded), so that
    every demo fits the fixed horizon with time to release the cube and let it settle.
@@ -28,22 +30,34 @@ from watchdemo.envs.controllers import CARRY_CLEARANCE
 from watchdemo.envs.goals import (
     BOARD_TOPS,
     CUBE_HALF,
+    DIVIDER_FRONT_X,
     PANEL_THICKNESS,
     SHELF_BACK_X,
     SHELF_FRONT_X,
     SHELF_HALF_WIDTH,
+    TOP_UNDERSIDE_Z,
 )
 
 #: Grid on which paths are smoothed, Hz.
 SMOOTH_RATE_HZ = 100.0
 #: Cut-off of the zero-phase low-pass, Hz (people's reaching motion lies well below it).
-SMOOTH_CUTOFF_HZ = 3.0
+SMOOTH_CUTOFF_HZ = 2.0
 #: A rest counts as on a board when it is this close to the board's goal height ...
 BOARD_TOLERANCE_M = 0.10
 #: ... and no further than this in front of the shelf or beyond its sides.
 SHELF_TOLERANCE_M = 0.08
 #: The last part of a demo averaged for where the wrist came to rest.
 REST_AVERAGE_S = 0.1
+#: Room the gripper needs around the cube: in front of the shelf, beside the walls, under a panel,
+#: above the board (the release point is :data:`CARRY_CLEARANCE` above the goal).
+FRONT_GAP_M = 0.015
+SIDE_GAP_M = 0.03
+CEILING_GAP_M = 0.03
+FLOOR_GAP_M = 0.006
+#: Distance in front of the shelf over which the final approach is drawn into the compartment.
+APPROACH_M = 0.06
+#: Goals stay this far inside the shelf's front and in front of its dividers.
+GOAL_INSET_M = 0.01
 #: Control steps kept free after the release, so the cube can fall and settle before the horizon.
 SETTLE_STEPS = 6
 #: Fraction of the env's top speed a retargeted path may ask for (the rest is tracking margin).
@@ -81,6 +95,7 @@ class RetargetedPath:
         wrist_world: ``(K, 3)`` the smoothed, placed wrist path at the demo's own datagrams,
             before anchoring (what the pose model saw, in the env world).
         start_correction_m, goal_correction_m: how far the path's start and end were moved.
+        clearance_correction_m: the largest move that kept the path out of the shelf's panels.
         time_scale: how many times faster than demonstrated the path is played (1: as shown).
     """
 
@@ -89,6 +104,7 @@ class RetargetedPath:
     wrist_world: np.ndarray
     start_correction_m: float
     goal_correction_m: float
+    clearance_correction_m: float
     time_scale: float
 
 
@@ -96,7 +112,7 @@ def snap_goal(point_world: np.ndarray) -> np.ndarray | None:
     """The goal on the shelf board a resting wrist is on, or None if it is on no board.
 
     The height becomes the board's top plus half the cube; x and y are kept, moved inside the
-    shelf's walls where they lie beyond them.
+    shelf's walls and in front of its dividers where they lie beyond them.
     """
     x, y, z = np.asarray(point_world, dtype=float)
     heights = np.asarray(BOARD_TOPS) + CUBE_HALF
@@ -105,13 +121,36 @@ def snap_goal(point_world: np.ndarray) -> np.ndarray | None:
     on_shelf = SHELF_FRONT_X - SHELF_TOLERANCE_M <= x <= SHELF_BACK_X and abs(y) <= SHELF_HALF_WIDTH + SHELF_TOLERANCE_M
     if abs(heights[board] - z) > BOARD_TOLERANCE_M or not on_shelf:
         return None
-    return np.array(
-        [
-            np.clip(x, SHELF_FRONT_X + CUBE_HALF, SHELF_BACK_X - PANEL_THICKNESS - CUBE_HALF),
-            np.clip(y, -inside, inside),
-            heights[board],
-        ]
-    )
+    depth = (SHELF_FRONT_X + CUBE_HALF + GOAL_INSET_M, DIVIDER_FRONT_X - CUBE_HALF - GOAL_INSET_M)
+    return np.array([np.clip(x, *depth), np.clip(y, -inside, inside), heights[board]])
+
+
+def keep_clear(path: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, float]:
+    """``path`` kept out of the shelf's panels: it enters only straight into the goal's compartment.
+
+    The pose model's error can put a path a few centimetres into a wall, a board's edge or a
+    divider, where the robot would strike it. On the final approach (from the last time the path
+    is :data:`APPROACH_M` in front of the shelf) the path is drawn into the opening of the goal's
+    compartment, fully by the time it reaches the shelf's front (less room for the cube and
+    gripper); before that, no point goes beyond the front. No point goes deeper than the
+    dividers' front. Returns the path and the largest move (metres), which the demo's record states.
+    """
+    heights = np.asarray(BOARD_TOPS) + CUBE_HALF
+    board = int(np.argmin(np.abs(heights - goal[2])))
+    ceiling = BOARD_TOPS[board + 1] - PANEL_THICKNESS if board + 1 < len(BOARD_TOPS) else TOP_UNDERSIDE_Z
+    half_opening = max(SHELF_HALF_WIDTH - PANEL_THICKNESS - CUBE_HALF - SIDE_GAP_M, abs(float(goal[1])))
+    low, high = BOARD_TOPS[board] + CUBE_HALF + FLOOR_GAP_M, ceiling - CUBE_HALF - CEILING_GAP_M
+    front = SHELF_FRONT_X - CUBE_HALF - FRONT_GAP_M
+    deepest = max(DIVIDER_FRONT_X - CUBE_HALF - GOAL_INSET_M, float(goal[0]))
+    clear = np.array(path, dtype=float)
+    clear[:, 0] = np.minimum(clear[:, 0], deepest)
+    far = np.flatnonzero(clear[:, 0] < front - APPROACH_M)
+    approach = np.arange(len(clear)) > (far[-1] if len(far) else -1)
+    weight = np.where(approach, np.clip((clear[:, 0] - front + APPROACH_M) / APPROACH_M, 0.0, 1.0), 0.0)
+    opening = np.column_stack([np.clip(clear[:, 1], -half_opening, half_opening), np.clip(clear[:, 2], low, high)])
+    clear[:, 1:] += weight[:, None] * (opening - clear[:, 1:])
+    clear[~approach, 0] = np.minimum(clear[~approach, 0], front)
+    return clear, float(np.linalg.norm(clear - path, axis=1).max(initial=0.0))
 
 
 def smooth_path(times_s: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -186,11 +225,13 @@ def retarget(
     path, scale = resample(grid, smooth, timing)
     wrist_world = np.stack([np.interp(times_s - times_s[0], grid, smooth[:, k]) for k in range(3)], axis=1)
     start, end = np.asarray(start_world, dtype=float), release_point(goal)
+    clear, clearance = keep_clear(anchor(path, start, end), goal)
     return RetargetedPath(
-        path=anchor(path, start, end),
+        path=clear,
         goal=goal,
         wrist_world=wrist_world,
         start_correction_m=float(np.linalg.norm(start - path[0])),
         goal_correction_m=float(np.linalg.norm(end - path[-1])),
+        clearance_correction_m=clearance,
         time_scale=scale,
     )
