@@ -82,12 +82,13 @@ def test_true_wrist_paths_retarget_and_replay_onto_their_goals(env):
     timing = EnvTiming.of(env)
     fields, truth = session.fields, session.truth
     times = segment.watch_time_s(fields)
-    found = segment.segment_by_motion(fields, times, lambda rows: truth["wrist"][rows], session.placement)
+    rests = segment.find_rests(fields, times, lambda rows: truth["wrist"][rows], session.placement)
+    found = segment.segment_by_motion(rests, times)
     assert len(found.segments) == 6
     successes = 0
     for seg, goal in zip(found.segments, goal_set("demo")):
         rows = slice(seg.start, seg.stop)
-        path = retarget(times[rows], truth["wrist"][rows], session.placement, START_POSITION, timing)
+        path = retarget(times[rows], truth["wrist"][rows], session.placement, START_POSITION, timing)  # goal from the rest
         assert np.linalg.norm(path.goal - goal) < 0.01  # snapped from where the wrist rested
         np.testing.assert_allclose(path.path[0], START_POSITION)
         np.testing.assert_allclose(path.path[-1], release_point(path.goal))

@@ -20,8 +20,8 @@ def _motion_segments(session, wrist=None, fields=None):
     fields = session.fields if fields is None else fields
     times = segment.watch_time_s(fields)
     wrist = session.truth["wrist"] if wrist is None else wrist
-    found = segment.segment_by_motion(fields, times, lambda rows: wrist[rows], session.placement)
-    return segment.check_segments(found, times), times
+    rests = segment.find_rests(fields, times, lambda rows: wrist[rows], session.placement)
+    return segment.check_segments(segment.segment_by_motion(rests, times), times), times
 
 
 def test_motion_finds_each_demo_from_onset_to_rest_at_the_goal(shelf_session):
@@ -34,11 +34,13 @@ def test_motion_finds_each_demo_from_onset_to_rest_at_the_goal(shelf_session):
         inside = truth["demo"][seg.start : seg.stop]
         assert set(inside[inside >= 0]) == {number}  # one demo per segment, in order
         # Starts at rest just before the onset, ends once the wrist rests at the goal.
-        assert 0.0 <= times[moving[0]] - times[seg.start] < 0.35
+        assert np.linalg.norm(truth["wrist"][seg.start] - truth["wrist"][moving[0]]) < 0.005
+        assert times[moving[0]] - times[seg.start] < 0.35
         at_rest = truth["wrist"][moving[-1]]
         assert np.linalg.norm(truth["wrist"][seg.stop - 1] - at_rest) < 0.005
         assert times[seg.stop - 1] - times[moving[-1]] < 0.3
-        assert seg.source == "motion" and seg.goal is None
+        assert seg.source == "motion" and seg.goal_source == "rest"
+        assert np.linalg.norm(seg.goal - shelf_session.goals_world[number]) < 0.01
 
 
 def test_motion_segmentation_tolerates_a_biased_pose_estimate(shelf_session):

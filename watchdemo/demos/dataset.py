@@ -77,11 +77,11 @@ class DemoSet:
 
     def summary(self) -> dict[str, Any]:
         """The figures ``demos build`` prints last, as one JSON-able dict."""
-        errors = [d["wrist_error_cm"] for d in self.demos if d.get("wrist_error_cm") is not None]
         result: dict[str, Any] = {
             "demos": len(self.demos),
             "replay_success": sum(bool(d["replay_success"]) for d in self.demos),
         }
+        errors = [d["wrist_error_cm"] for d in self.demos if d.get("wrist_error_cm") is not None]
         if errors:
             result["wrist_error_cm"] = round(float(np.mean(errors)), 2)
         result["goals"] = [[round(v, 4) for v in g] for g in self.goals.tolist()]
@@ -321,13 +321,14 @@ def _session_demos(
     # One batched pass over the whole session: the model sees each demo's lead-in as context,
     # and the same estimate serves the segmentation (rests) and the demos (paths and spread).
     pose = predictor.predict_rows(features, sequence_start, upper, lower, mc_samples)
-    segmentation = _segments(session, order, fields, times, lambda rows: pose.wrist_mean[rows])
-    segmentation = segment.check_segments(segmentation, times)
+    placement = session.placement
+    rests = segment.find_rests(fields, times, lambda rows: pose.wrist_mean[rows], placement, _calibration_end(fields))
+    segmentation = segment.check_segments(_segments(session, order, fields, times, rests), times)
     notes += segmentation.notes
     demos = []
     for seg in segmentation.segments:
         rows = np.arange(seg.start, seg.stop)
-        path_found = retarget(times[rows], pose.wrist_mean[rows], session.placement, start_world, timing, seg.goal)
+        path_found = retarget(times[rows], pose.wrist_mean[rows], placement, start_world, timing, seg.goal)
         begin = times[seg.start] - times[0]
         if path_found is None:
             notes.append(f"demo at {begin:.1f} s does not end on a shelf board: skipped")
@@ -340,7 +341,7 @@ def _session_demos(
                 "session": str(path),
                 "rows": [int(order[seg.start]), int(order[seg.stop - 1]) + 1],
                 "segment_source": seg.source,
-                "goal_source": "markers" if seg.goal is not None else "rest",
+                "goal_source": seg.goal_source,
                 "start_s": round(float(begin), 3),
                 "duration_s": round(float(times[seg.stop - 1] - times[seg.start]), 3),
                 "goal": np.round(path_found.goal, 4).tolist(),
@@ -367,16 +368,20 @@ def _session_demos(
     return _SessionDemos(demos, notes, info)
 
 
-def _segments(session: Any, order: np.ndarray, fields: np.ndarray, times: np.ndarray, wrist_at) -> segment.Segmentation:
+def _segments(session: Any, order: np.ndarray, fields: np.ndarray, times: np.ndarray, rests: segment.Rests) -> segment.Segmentation:
     """Segment by the session's markers when it has start/stop markers, else by its motion."""
     events = sorted((e for e in session.events if e.get("kind") in ("start", "stop", "discard")), key=lambda e: e["t_ns"])
     if any(e["kind"] == "start" for e in events):
         receive = np.maximum.accumulate(session.receive_time_ns[order])
         rows = np.clip(np.searchsorted(receive, [e["t_ns"] for e in events]), 0, len(fields) - 1)
         return segment.segment_by_events(events, rows, len(fields))
+    return segment.segment_by_motion(rests, times)
+
+
+def _calibration_end(fields: np.ndarray) -> int:
+    """First row that carries the watch's calibration (0 when none does): demos come after it."""
     calibrated = np.flatnonzero(fields[:, segment.IMU_INDEX["chest_pressure"]] != 0.0)
-    first_row = int(calibrated[0]) if len(calibrated) else 0
-    return segment.segment_by_motion(fields, times, wrist_at, session.placement, first_row)
+    return int(calibrated[0]) if len(calibrated) else 0
 
 
 def _check_arm(path: Path, metadata: dict[str, Any]) -> None:

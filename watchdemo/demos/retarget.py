@@ -146,7 +146,9 @@ def keep_clear(path: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, float]:
     clear[:, 0] = np.minimum(clear[:, 0], deepest)
     far = np.flatnonzero(clear[:, 0] < front - APPROACH_M)
     approach = np.arange(len(clear)) > (far[-1] if len(far) else -1)
-    weight = np.where(approach, np.clip((clear[:, 0] - front + APPROACH_M) / APPROACH_M, 0.0, 1.0), 0.0)
+    # A path that starts within the approach distance is drawn in from its start, which stays put.
+    ramp_from = front - APPROACH_M if len(far) else min(max(front - APPROACH_M, clear[0, 0]), front - 1e-3)
+    weight = np.where(approach, np.clip((clear[:, 0] - ramp_from) / (front - ramp_from), 0.0, 1.0), 0.0)
     opening = np.column_stack([np.clip(clear[:, 1], -half_opening, half_opening), np.clip(clear[:, 2], low, high)])
     clear[:, 1:] += weight[:, None] * (opening - clear[:, 1:])
     clear[~approach, 0] = np.minimum(clear[~approach, 0], front)

@@ -53,7 +53,8 @@ class Segment:
 
     Attributes:
         start, stop: the row range ``[start, stop)`` in the session's (time-ordered) rows.
-        goal: the goal in the env world frame from the markers, else None (found from the rest).
+        goal: the goal in the env world frame: from the markers, or the rest at the end snapped
+            onto its board; None when the markers name none (retargeting finds it then).
         source: ``"events"`` or ``"motion"``: how the segment was found.
     """
 
@@ -61,6 +62,32 @@ class Segment:
     stop: int
     goal: np.ndarray | None
     source: str
+
+    @property
+    def goal_source(self) -> str:
+        """Where the goal came from: ``"markers"`` or ``"rest"``."""
+        return "markers" if self.source == "events" and self.goal is not None else "rest"
+
+
+@dataclasses.dataclass
+class Rests:
+    """The still holds of a session and where the wrist was in each (env world frame).
+
+    Attributes:
+        holds: row ranges ``[start, stop)`` of the holds, in time order.
+        positions: ``(K, 3)`` the wrist's mean position in each hold.
+        at_start: ``(K,)`` bool, the holds at the start position (the place the person comes
+            back to most often).
+    """
+
+    holds: list[tuple[int, int]]
+    positions: np.ndarray
+    at_start: np.ndarray
+
+    @property
+    def start_position(self) -> np.ndarray | None:
+        """Median wrist position of the rests at the start, or None with fewer than two of them."""
+        return np.median(self.positions[self.at_start], axis=0) if self.at_start.sum() >= 2 else None
 
 
 @dataclasses.dataclass
@@ -154,45 +181,54 @@ def segment_by_events(
     return Segmentation(segments, notes)
 
 
-def segment_by_motion(
+def find_rests(
     fields: np.ndarray,
     times_s: np.ndarray,
     wrist_at: Callable[[np.ndarray], np.ndarray],
     placement: Placement,
     first_row: int = 0,
-) -> Segmentation:
-    """Demos found from the motion: excursions from the start position to a rest on a shelf board.
+) -> Rests:
+    """The still holds after ``first_row`` (the calibration), placed in the env world.
 
     Args:
         fields: ``(N, 28)`` datagram fields in time order.
         times_s: their watch times (:func:`watch_time_s`).
         wrist_at: body-frame wrist positions ``(K, 3)`` at rows ``(K,)`` (the pose model's).
-        placement: the session's placement, to tell which holds are on the shelf.
-        first_row: rows before it (the calibration) are not searched.
+        placement: the session's placement.
+        first_row: rows before it are not searched.
     """
     holds = [(a, b) for a, b in still_holds(fields, times_s) if b > first_row]
-    notes: list[str] = []
-    if len(holds) < 2:
-        return Segmentation([], ["no rests found in the motion: is this a shelf-placement session?"])
+    if not holds:
+        return Rests([], np.zeros((0, 3)), np.zeros(0, dtype=bool))
     positions = placement.body_to_world(np.stack([_hold_position(wrist_at, a, b) for a, b in holds]))
-    at_start = _start_place(positions)
-    if at_start.sum() < 2:
+    return Rests(holds, positions, _start_place(positions))
+
+
+def segment_by_motion(rests: Rests, times_s: np.ndarray) -> Segmentation:
+    """Demos found from the motion: excursions from the start position to a rest on a shelf board.
+
+    Each demo's goal is its final rest snapped onto the board (:func:`snap_goal`).
+    """
+    notes: list[str] = []
+    if len(rests.holds) < 2:
+        return Segmentation([], ["no rests found in the motion: is this a shelf-placement session?"])
+    if rests.start_position is None:
         return Segmentation([], ["the person never came back to one place to rest: no start position, no demos"])
     segments: list[Segment] = []
     leave = None  # index of the start hold the current excursion left from
-    for index, (a, b) in enumerate(holds):
-        if at_start[index]:
+    margin = _rows_for(times_s, MARGIN_S)
+    for index, (a, b) in enumerate(rests.holds):
+        if rests.at_start[index]:
             if leave is not None and index - leave > 1:
-                t = times_s[holds[leave][1] - 1]
+                t = times_s[rests.holds[leave][1] - 1]
                 notes.append(f"movement at {t - times_s[0]:.1f} s went back to the start without resting on a shelf board: skipped")
             leave = index
             continue
-        if leave is None or snap_goal(positions[index]) is None:
+        goal = snap_goal(rests.positions[index])
+        if leave is None or goal is None:
             continue
-        margin = _rows_for(times_s, MARGIN_S)
-        start = max(holds[leave][1] - margin, holds[leave][0])
-        stop = min(a + margin, b)
-        segments.append(Segment(start, stop, None, "motion"))
+        start = max(rests.holds[leave][1] - margin, rests.holds[leave][0])
+        segments.append(Segment(start, min(a + margin, b), goal, "motion"))
         leave = None
     return Segmentation(segments, notes)
 
