@@ -4,9 +4,10 @@ A demonstration runs from the onset of motion out of a rest at the start positio
 comes to rest at a goal on the shelf. Sessions with ``start``/``stop`` markers are cut at the
 markers (a ``discard`` drops the demo it follows). Without markers the motion itself is read: the
 person holds still between placements, so the session is split into *still holds* (low angular
-speed and linear acceleration over a short window) and the movements between them. The holds that
-recur at one place are the start position; a demo is an excursion from it, ending at its first
-hold on a shelf board. The calibration holds, mid-way pauses and idle time are not demos.
+speed and linear acceleration over a short window) and the movements between them. The holds in
+the posture that recurs most often are the rests at the start position (told apart by the
+forearm's direction, which the watch measures directly, so a pose estimate's error cannot blur
+them); a demo is an excursion from there, ending at its first hold on a shelf board. The calibration holds, mid-way pauses and idle time are not demos.
 
 All times are the watch's own clock (fields ``hour``..``nano``), which survives network loss and
 a recorder on a busy host; :func:`watch_time_s` turns them into seconds.
@@ -23,10 +24,12 @@ from scipy.ndimage import uniform_filter1d
 from watchdemo.demos.placement import Placement
 from watchdemo.demos.protocol import IMU_INDEX
 from watchdemo.demos.retarget import snap_goal
+from watchdemo.pose.rotations import quat_normalize, quat_to_matrix
 
 _GYRO = slice(IMU_INDEX["gyro_x"], IMU_INDEX["gyro_z"] + 1)
 _LACC = slice(IMU_INDEX["lacc_x"], IMU_INDEX["lacc_z"] + 1)
 _CLOCK = slice(IMU_INDEX["hour"], IMU_INDEX["nano"] + 1)
+_ROTVEC = slice(IMU_INDEX["rotvec_w"], IMU_INDEX["rotvec_z"] + 1)
 
 #: Window over which angular speed and linear acceleration are averaged to judge stillness.
 STILL_WINDOW_S = 0.2
@@ -35,8 +38,8 @@ STILL_GYRO_RAD_S = 0.25
 STILL_LACC_M_S2 = 0.6
 #: Shortest still hold that counts as a rest (people hold a placed cube for about half a second).
 MIN_HOLD_S = 0.25
-#: Holds whose wrist positions lie within this distance of each other are at the same place.
-SAME_PLACE_M = 0.10
+#: Holds whose forearm directions lie within this angle of each other are in the same posture.
+SAME_POSTURE_DEG = 25.0
 #: A demo is extended this far into the holds around it, so it starts and ends at rest.
 MARGIN_S = 0.1
 #: Demos shorter than this are rejected as accidental twitches ...
@@ -76,8 +79,8 @@ class Rests:
     Attributes:
         holds: row ranges ``[start, stop)`` of the holds, in time order.
         positions: ``(K, 3)`` the wrist's mean position in each hold.
-        at_start: ``(K,)`` bool, the holds at the start position (the place the person comes
-            back to most often).
+        at_start: ``(K,)`` bool, the holds at the start position (in the posture the person
+            comes back to most often).
     """
 
     holds: list[tuple[int, int]]
@@ -201,7 +204,8 @@ def find_rests(
     if not holds:
         return Rests([], np.zeros((0, 3)), np.zeros(0, dtype=bool))
     positions = placement.body_to_world(np.stack([_hold_position(wrist_at, a, b) for a, b in holds]))
-    return Rests(holds, positions, _start_place(positions))
+    directions = np.stack([_forearm_direction(fields, a, b) for a, b in holds])
+    return Rests(holds, positions, _start_posture(directions))
 
 
 def segment_by_motion(rests: Rests, times_s: np.ndarray) -> Segmentation:
@@ -260,12 +264,21 @@ def _hold_position(wrist_at: Callable[[np.ndarray], np.ndarray], start: int, sto
     return np.asarray(wrist_at(rows)).mean(axis=0)
 
 
-def _start_place(positions: np.ndarray) -> np.ndarray:
-    """Which holds are at the start position: the place the person comes back to most often."""
-    distance = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
-    neighbours = (distance < SAME_PLACE_M).sum(axis=1)
-    centre = positions[distance[np.argmax(neighbours)] < SAME_PLACE_M].mean(axis=0)
-    return np.linalg.norm(positions - centre, axis=1) < SAME_PLACE_M
+def _forearm_direction(fields: np.ndarray, start: int, stop: int) -> np.ndarray:
+    """Mean direction of the watch's x axis (along the forearm) in East-North-Up over a hold.
+
+    It does not change with the forearm's twist, which people vary from rest to rest.
+    """
+    quats = np.asarray(fields[start:stop, _ROTVEC], dtype=float)
+    quats = quats * np.where(quats @ quats[0] < 0.0, -1.0, 1.0)[:, None]
+    direction = quat_to_matrix(quat_normalize(quats.mean(axis=0)))[:, 0]
+    return direction / np.linalg.norm(direction)
+
+
+def _start_posture(directions: np.ndarray) -> np.ndarray:
+    """Which holds are rests at the start: the posture the person comes back to most often."""
+    same = directions @ directions.T > np.cos(np.radians(SAME_POSTURE_DEG))
+    return same[np.argmax(same.sum(axis=1))]
 
 
 def _rows_for(times_s: np.ndarray, seconds: float) -> int:
