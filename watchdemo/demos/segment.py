@@ -38,6 +38,8 @@ STILL_GYRO_RAD_S = 0.25
 STILL_LACC_M_S2 = 0.6
 #: Shortest still hold that counts as a rest (people hold a placed cube for about half a second).
 MIN_HOLD_S = 0.25
+#: Rests at the start last at least this long (people settle before each placement).
+START_REST_S = 0.8
 #: Holds whose forearm directions lie within this angle of each other are in the same posture.
 SAME_POSTURE_DEG = 25.0
 #: A demo is extended this far into the holds around it, so it starts and ends at rest.
@@ -79,8 +81,8 @@ class Rests:
     Attributes:
         holds: row ranges ``[start, stop)`` of the holds, in time order.
         positions: ``(K, 3)`` the wrist's mean position in each hold.
-        at_start: ``(K,)`` bool, the holds at the start position (in the posture the person
-            comes back to most often).
+        at_start: ``(K,)`` bool, the rests at the start position: holds of at least
+            :data:`START_REST_S` in the posture the person comes back to most often.
     """
 
     holds: list[tuple[int, int]]
@@ -205,7 +207,8 @@ def find_rests(
         return Rests([], np.zeros((0, 3)), np.zeros(0, dtype=bool))
     positions = placement.body_to_world(np.stack([_hold_position(wrist_at, a, b) for a, b in holds]))
     directions = np.stack([_forearm_direction(fields, a, b) for a, b in holds])
-    return Rests(holds, positions, _start_posture(directions))
+    long_enough = np.array([times_s[b - 1] - times_s[a] >= START_REST_S for a, b in holds])
+    return Rests(holds, positions, _start_posture(directions, long_enough))
 
 
 def segment_by_motion(rests: Rests, times_s: np.ndarray) -> Segmentation:
@@ -275,9 +278,9 @@ def _forearm_direction(fields: np.ndarray, start: int, stop: int) -> np.ndarray:
     return direction / np.linalg.norm(direction)
 
 
-def _start_posture(directions: np.ndarray) -> np.ndarray:
-    """Which holds are rests at the start: the posture the person comes back to most often."""
-    same = directions @ directions.T > np.cos(np.radians(SAME_POSTURE_DEG))
+def _start_posture(directions: np.ndarray, long_enough: np.ndarray) -> np.ndarray:
+    """Which holds are rests at the start: long holds in the posture the person comes back to most."""
+    same = (directions @ directions.T > np.cos(np.radians(SAME_POSTURE_DEG))) & long_enough[None] & long_enough[:, None]
     return same[np.argmax(same.sum(axis=1))]
 
 
