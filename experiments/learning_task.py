@@ -106,6 +106,20 @@ def markdown(table: list[dict], meta: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def vec_env_benchmark(demos, timesteps: int) -> dict:
+    """GAIL training speed (env steps/s) with all envs in-process vs one process per env."""
+    import tempfile
+
+    speeds = {}
+    for vec_env in ("dummy", "subproc"):
+        with tempfile.TemporaryDirectory() as folder:
+            summary = train(TrainConfig(timesteps=timesteps, vec_env=vec_env), demos, Path(folder) / "run")
+        speeds[vec_env] = summary["steps_per_second"]
+        print(f"{vec_env}: {speeds[vec_env]:.0f} steps/s", flush=True)
+    (RESULTS / "learning_task_vec_env.json").write_text(json.dumps({"timesteps": timesteps, "steps_per_second": speeds}, indent=1))
+    return speeds
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="smaller GAIL/PPO budget (60k steps) for a fast look")
@@ -113,7 +127,11 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS), help="which variants")
     parser.add_argument("--demos", default="virtual", help="demos folder or built-in set (default virtual)")
     parser.add_argument("--timesteps", type=int, help="GAIL/PPO budget (default 200000, or 60000 with --quick)")
+    parser.add_argument("--vec-bench", action="store_true", help="only measure GAIL steps/s with dummy vs subproc envs")
     args = parser.parse_args()
+    if args.vec_bench:
+        vec_env_benchmark(load_demonstrations(args.demos), args.timesteps or 19_200)
+        return
     timesteps = args.timesteps or (60_000 if args.quick else TrainConfig().timesteps)
     suffix = "_quick" if args.quick else ""
     runs = RESULTS / "tmp" / f"learning_task{suffix}"

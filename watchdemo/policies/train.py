@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
@@ -191,7 +190,8 @@ def train(
     started = time.perf_counter()
     summary: dict[str, Any] = {"algo": config.algo, "seed": config.seed}
     if config.algo == "scripted":  # the via-point expert: nothing to learn, eval runs it from the config
-        save_json(out / runs.SUMMARY, {**summary, "timesteps": 0, "seconds": 0.0})
+        summary.update(timesteps=0, seconds=0.0)
+        save_json(out / runs.SUMMARY, summary)
         return summary
     th.set_num_threads(1)  # small MLPs: one thread is fastest, and the machine is shared
     rng = np.random.default_rng(config.seed)
@@ -267,7 +267,6 @@ def train(
         timesteps=int(model.num_timesteps) if config.algo != "bc" else 0,
         seconds=round(seconds, 1),
         steps_per_second=round(trained / seconds, 1) if trained else None,
-        machine=platform.machine(),
     )
     save_json(out / runs.SUMMARY, summary)
     return summary
