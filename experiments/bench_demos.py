@@ -60,7 +60,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         paths = [Path(folder) / f"s{seed}.mcap" for seed in range(args.sessions)]
         minutes = sum(write_session(path, seed) for seed, path in enumerate(paths)) / 60.0
-        build_demos(paths[:1], None, predictor=predictor, mc_samples=args.mc_samples)  # warm imports and MuJoCo
+        warm = build_demos(paths[:1], None, predictor=predictor, mc_samples=args.mc_samples)  # imports, MuJoCo
+        save_demos(warm, Path(folder) / "warm", plot=True)  # imports of the writers and matplotlib
         start = time.perf_counter()
         demo_set = build_demos(paths, None, predictor=predictor, mc_samples=args.mc_samples)
         build_s = time.perf_counter() - start

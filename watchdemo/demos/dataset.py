@@ -318,22 +318,27 @@ def _session_demos(
     for row in segment.gaps(times):
         sequence_start[row:] = row
 
-    # One batched pass over the whole session: the model sees each demo's lead-in as context,
-    # and the same estimate serves the segmentation (rests) and the demos (paths and spread).
-    pose = predictor.predict_rows(features, sequence_start, upper, lower, mc_samples)
-    placement = session.placement
-    rests = segment.find_rests(fields, times, lambda rows: pose.wrist_mean[rows], placement, _calibration_end(fields))
+    # A deterministic pass over the whole session finds the rests; MC dropout then runs on the
+    # demos' rows only (batched), its windows reaching back before each demo for context.
+    mean_pose = predictor.predict_rows(features, sequence_start, upper, lower, 0)
+    rests = segment.find_rests(
+        fields, times, lambda rows: mean_pose.wrist_mean[rows], session.placement, _calibration_end(fields)
+    )
     segmentation = segment.check_segments(_segments(session, order, fields, times, rests), times)
     notes += segmentation.notes
+    demo_rows = [np.arange(seg.start, seg.stop) for seg in segmentation.segments]
+    if demo_rows:
+        pose = predictor.predict_rows(features, sequence_start, upper, lower, mc_samples, rows=np.concatenate(demo_rows))
+        offsets = np.cumsum([0] + [len(rows) for rows in demo_rows])
     demos = []
-    for seg in segmentation.segments:
-        rows = np.arange(seg.start, seg.stop)
-        path_found = retarget(times[rows], pose.wrist_mean[rows], placement, start_world, timing, seg.goal)
+    for number, (seg, rows) in enumerate(zip(segmentation.segments, demo_rows)):
+        mine = slice(offsets[number], offsets[number + 1])
+        path_found = retarget(times[rows], pose.wrist_mean[mine], session.placement, start_world, timing, seg.goal)
         begin = times[seg.start] - times[0]
         if path_found is None:
             notes.append(f"demo at {begin:.1f} s does not end on a shelf board: skipped")
             continue
-        multimodal = float(np.mean(pose.multimodal[rows]))
+        multimodal = float(np.mean(pose.multimodal[mine]))
         if multimodal > MULTIMODAL_WARN_FRACTION:
             notes.append(f"demo at {begin:.1f} s: the pose model was unsure between two arm poses {100 * multimodal:.0f}% of the time")
         demos.append(
@@ -346,7 +351,7 @@ def _session_demos(
                 "duration_s": round(float(times[seg.stop - 1] - times[seg.start]), 3),
                 "goal": np.round(path_found.goal, 4).tolist(),
                 "wrist_world": np.round(path_found.wrist_world, 4).tolist(),
-                "wrist_spread_m": round(float(np.mean(pose.wrist_spread[rows])), 4),
+                "wrist_spread_m": round(float(np.mean(pose.wrist_spread[mine])), 4),
                 "multimodal_fraction": round(multimodal, 3),
                 "path_world": np.round(path_found.path, 4).tolist(),
                 "start_correction_m": round(path_found.start_correction_m, 4),
