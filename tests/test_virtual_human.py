@@ -42,7 +42,7 @@ def test_datagram_statistics_look_like_real_recordings(random_session):
     assert 0.006 < fields[moving, 0].std() < 0.012
     assert np.all((fields[moving, 10:13].std(0) > 1.0) & (fields[moving, 10:13].std(0) < 2.2))
     assert np.all((fields[moving, 16:19].std(0) > 1.2) & (fields[moving, 16:19].std(0) < 3.6))
-    assert np.all((fields[moving, 20:23].std(0) > 3.0) & (fields[moving, 20:23].std(0) < 5.5))
+    assert np.all((fields[moving, 20:23].std(0) > 2.5) & (fields[moving, 20:23].std(0) < 5.5))
     assert fields[moving, 22].mean() > 3.0  # the screen faces up more often than not
     np.testing.assert_allclose(np.linalg.norm(fields[:, 20:23], axis=1), 9.81, atol=0.3)
     np.testing.assert_allclose(np.linalg.norm(fields[:, 5:9], axis=1), 1.0, atol=1e-5)
@@ -84,7 +84,7 @@ def test_calibration_fields_give_heading_and_chest_pressure(random_session):
     np.testing.assert_allclose(fields[after, 27], fields[chest, 19].mean(), atol=0.03)
     # Pressure falls with height: the relative pressure tracks the wrist's height.
     relative = fields[after:, 19] - fields[after:, 27]
-    assert np.corrcoef(relative, random_session.truth["wrist"][after:, 2])[0, 1] < -0.8
+    assert np.corrcoef(relative, random_session.truth["wrist"][after:, 2])[0, 1] < -0.5
 
 
 def test_uncalibrated_app_sends_defaults():

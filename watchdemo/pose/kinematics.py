@@ -77,18 +77,8 @@ def _as_last_axis(length, like):
     return length[..., None] if getattr(length, "ndim", 0) > 0 else length
 
 
-def swivel_ik(
-    wrist: np.ndarray, upper_len: float, lower_len: float, swivel: np.ndarray
-) -> np.ndarray:
-    """Elbow positions ``(..., 3)`` that put the wrist at ``wrist`` (body frame), by swivel angle.
-
-    For a reachable wrist position the elbow lies on a circle about the shoulder-wrist axis; the
-    swivel angle picks a point on it: 0 is the lowest elbow (the natural, relaxed choice), positive
-    angles raise the elbow outwards (to the left, away from the body). Unreachable targets are pulled
-    in to just inside the reach.
-    """
-    wrist = np.asarray(wrist, dtype=float)
-    swivel = np.asarray(swivel, dtype=float)
+def _swivel_circle(wrist: np.ndarray, upper_len: float, lower_len: float):
+    """Centre offset, radius and in-plane basis of the circle of elbow positions for ``wrist``."""
     distance = np.linalg.norm(wrist, axis=-1, keepdims=True)
     reach = 0.999 * (upper_len + lower_len)
     near = abs(upper_len - lower_len) + 1e-3
@@ -103,8 +93,42 @@ def swivel_ik(
     down = np.where(np.linalg.norm(down, axis=-1, keepdims=True) > 1e-6, down, fallback)
     down /= np.linalg.norm(down, axis=-1, keepdims=True)
     out = np.cross(axis, down)
-    s = swivel[..., None]
-    return along * axis + radius * (np.cos(s) * down + np.sin(s) * out)
+    return along * axis, radius, down, out
+
+
+def swivel_ik(
+    wrist: np.ndarray, upper_len: float, lower_len: float, swivel: np.ndarray
+) -> np.ndarray:
+    """Elbow positions ``(..., 3)`` that put the wrist at ``wrist`` (body frame), by swivel angle.
+
+    For a reachable wrist position the elbow lies on a circle about the shoulder-wrist axis; the
+    swivel angle picks a point on it: 0 is the lowest elbow (the natural, relaxed choice), positive
+    angles raise the elbow outwards (to the left, away from the body). Unreachable targets are pulled
+    in to just inside the reach.
+    """
+    wrist = np.asarray(wrist, dtype=float)
+    centre, radius, down, out = _swivel_circle(wrist, upper_len, lower_len)
+    s = np.asarray(swivel, dtype=float)[..., None]
+    return centre + radius * (np.cos(s) * down + np.sin(s) * out)
+
+
+def elbow_circle(wrist: np.ndarray, upper_len: float, lower_len: float):
+    """The circle of elbow positions that fit ``wrist``: ``(centre, radius, axis)``.
+
+    ``centre`` ``(..., 3)`` and ``radius`` ``(..., 1)``; ``axis`` is the unit shoulder-to-wrist
+    direction, the circle's normal.
+    """
+    wrist = np.asarray(wrist, dtype=float)
+    centre, radius, _, _ = _swivel_circle(wrist, upper_len, lower_len)
+    return centre, radius, wrist / np.maximum(np.linalg.norm(wrist, axis=-1, keepdims=True), 1e-9)
+
+
+def swivel_angle(elbow: np.ndarray, wrist: np.ndarray, upper_len: float, lower_len: float) -> np.ndarray:
+    """The swivel angle of an arm pose: the inverse of :func:`swivel_ik`."""
+    wrist = np.asarray(wrist, dtype=float)
+    centre, _, down, out = _swivel_circle(wrist, upper_len, lower_len)
+    offset = np.asarray(elbow, dtype=float) - centre
+    return np.arctan2((offset * out).sum(-1), (offset * down).sum(-1))
 
 
 def segment_rotation(direction: np.ndarray, reference_up: np.ndarray) -> np.ndarray:

@@ -23,6 +23,7 @@ from watchdemo.pose.kinematics import (
     joint_rotations,
     joints_from_rotations,
     segment_rotation,
+    elbow_circle,
     swivel_ik,
 )
 from watchdemo.pose.rotations import rot_x, rot_y, rot_z
@@ -188,15 +189,22 @@ class MotionBuilder:
         """Carry the wrist through body-frame ``waypoints`` ``(K, 3)`` on a smooth, human-like arc.
 
         The wrist moves along a smooth curve through the current wrist position and the waypoints
-        with a minimum-jerk speed profile; the elbow follows by swivel-angle IK (``swivel`` radians
-        from the lowest elbow), and the forearm twist blends from its current value to ``twist``.
+        with a minimum-jerk speed profile; the elbow follows by swivel-angle IK, moving smoothly from
+        where it is to the position of swivel angle ``swivel`` (radians from the lowest elbow) at the
+        end, and the forearm twist
+        blends from its current value to ``twist``.
         """
         n = max(int(seconds * MOTION_RATE_HZ), 2)
+        progress = minimum_jerk(n + 1)[1:]
         start_rot = joint_rotations(self.joints)
-        _, start_wrist = arm_positions(start_rot.upper, start_rot.lower, *self._lengths())
+        start_elbow, start_wrist = arm_positions(start_rot.upper, start_rot.lower, *self._lengths())
         points = np.vstack([start_wrist[None], np.asarray(waypoints, dtype=float)])
-        path = _smooth_path(points, minimum_jerk(n + 1)[1:])
-        elbow = swivel_ik(path, *self._lengths(), np.full(n, swivel))
+        path = _smooth_path(points, progress)
+        # A hand cannot come closer to its shoulder than a fully bent elbow allows.
+        closest = 0.4 * self.subject.reach_m
+        path *= np.maximum(1.0, closest / np.linalg.norm(path, axis=1, keepdims=True))
+        end_elbow = swivel_ik(path[-1], *self._lengths(), swivel)
+        elbow = _elbow_path(path, *self._lengths(), start_elbow, end_elbow, progress)
         upper_dir, lower_dir = elbow, path - elbow
         upper = segment_rotation(upper_dir, lower_dir)
         flexion = np.arccos(
@@ -209,7 +217,7 @@ class MotionBuilder:
         )
         twist_start = self.joints[4]
         twist_end = twist_start if twist is None else twist
-        twists = twist_start + minimum_jerk(n + 1)[1:] * (twist_end - twist_start)
+        twists = twist_start + progress * (twist_end - twist_start)
         lower = upper @ rot_y(-flexion) @ rot_x(twists)
         joints = joints_from_rotations(upper, lower)
         # Keep the decomposed angles continuous with where the arm was (no 2*pi jumps).
@@ -242,37 +250,93 @@ class MotionBuilder:
         self._demo.append(np.full(len(joints), demo))
 
 
+def _elbow_path(
+    path: np.ndarray,
+    upper_len: float,
+    lower_len: float,
+    start_elbow: np.ndarray,
+    end_elbow: np.ndarray,
+    progress: np.ndarray,
+) -> np.ndarray:
+    """Elbow positions along a wrist path, turning smoothly from ``start_elbow`` to ``end_elbow``.
+
+    The elbow's direction about the shoulder-wrist axis is carried along the path by the smallest
+    rotation between axes (so it never flips where a fixed reference would be ill-defined), while
+    the swivel between the carried direction and the end elbow is made up in proportion to
+    ``progress``.
+    """
+    centre, radius, axis = elbow_circle(path, upper_len, lower_len)
+    first_centre, _, first_axis = elbow_circle(path[0], upper_len, lower_len)
+    offset = start_elbow - first_centre
+    offset -= (offset @ first_axis) * first_axis
+    offset /= max(np.linalg.norm(offset), 1e-9)
+    carry = _smallest_rotation(first_axis, axis)
+    carried = carry @ offset
+    side = np.cross(axis, carried)
+    end_offset = end_elbow - centre[-1]
+    turn = np.arctan2(end_offset @ side[-1], end_offset @ carried[-1])
+    angle = (progress * turn)[:, None]
+    return centre + radius * (np.cos(angle) * carried + np.sin(angle) * side)
+
+
+def _smallest_rotation(start: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Rotations ``(N, 3, 3)`` taking unit vector ``start`` to each unit vector of ``ends``."""
+    cross = np.cross(start, ends)
+    cosine = ends @ start
+    zero = np.zeros(len(ends))
+    skew = np.stack(
+        [
+            np.stack([zero, -cross[:, 2], cross[:, 1]], -1),
+            np.stack([cross[:, 2], zero, -cross[:, 0]], -1),
+            np.stack([-cross[:, 1], cross[:, 0], zero], -1),
+        ],
+        -2,
+    )
+    return np.eye(3) + skew + skew @ skew / np.maximum(1.0 + cosine, 1e-6)[:, None, None]
+
+
 def _smooth_path(points: np.ndarray, progress: np.ndarray) -> np.ndarray:
-    """Points along a centripetal Catmull-Rom curve through ``points`` at arc-length ``progress``."""
+    """Points along a centripetal Catmull-Rom curve through ``points`` at arc-length ``progress``.
+
+    The centripetal form never makes cusps or loops, so the hand's speed profile stays smooth.
+    """
     if len(points) == 2:
         return points[0] + progress[:, None] * (points[1] - points[0])
     padded = np.vstack([2 * points[0] - points[1], points, 2 * points[-1] - points[-2]])
-    dense = []
-    for i in range(1, len(padded) - 2):
-        p0, p1, p2, p3 = padded[i - 1 : i + 3]
-        s = np.linspace(0.0, 1.0, 64, endpoint=False)[:, None]
-        dense.append(
-            0.5
-            * (
-                2 * p1
-                + (-p0 + p2) * s
-                + (2 * p0 - 5 * p1 + 4 * p2 - p3) * s**2
-                + (-p0 + 3 * p1 - 3 * p2 + p3) * s**3
-            )
-        )
+    dense = [_centripetal_segment(*padded[i - 1 : i + 3]) for i in range(1, len(padded) - 2)]
     dense.append(points[-1][None])
     curve = np.concatenate(dense)
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
-    arc /= max(arc[-1], 1e-9)
+    if arc[-1] < 1e-9:
+        return np.repeat(points[-1][None], len(progress), axis=0)
+    arc /= arc[-1]
     return np.stack([np.interp(progress, arc, curve[:, k]) for k in range(3)], axis=1)
 
 
+def _centripetal_segment(p0, p1, p2, p3, samples: int = 64) -> np.ndarray:
+    """Samples from ``p1`` (included) to ``p2`` (excluded) of a centripetal Catmull-Rom segment."""
+    def knot(a, b):
+        return max(np.linalg.norm(b - a) ** 0.5, 1e-6)
+
+    t0, t1 = 0.0, knot(p0, p1)
+    t2 = t1 + knot(p1, p2)
+    t3 = t2 + knot(p2, p3)
+    t = np.linspace(t1, t2, samples, endpoint=False)[:, None]
+    a1 = ((t1 - t) * p0 + (t - t0) * p1) / (t1 - t0)
+    a2 = ((t2 - t) * p1 + (t - t1) * p2) / (t2 - t1)
+    a3 = ((t3 - t) * p2 + (t - t2) * p3) / (t3 - t2)
+    b1 = ((t2 - t) * a1 + (t - t0) * a2) / (t2 - t0)
+    b2 = ((t3 - t) * a2 + (t - t1) * a3) / (t3 - t1)
+    return ((t2 - t) * b1 + (t - t1) * b2) / (t2 - t1)
+
+
 def _sway(n: int, rng: np.random.Generator) -> np.ndarray:
-    """Slow postural sway of the joints, about half a degree, smooth in time."""
-    knots = max(int(n / MOTION_RATE_HZ * 2) + 2, 2)  # a new sway target twice a second
-    values = rng.normal(0.0, np.radians(0.4), size=(knots, 5))
-    grid = np.linspace(0, knots - 1, n)
-    return np.stack([np.interp(grid, np.arange(knots), values[:, k]) for k in range(5)], axis=1)
+    """Slow postural sway of the joints, about half a degree, smooth in time (below about 2 Hz)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    sigma = 0.12 * MOTION_RATE_HZ
+    noise = gaussian_filter1d(rng.normal(0.0, 1.0, size=(n, 5)), sigma, axis=0, mode="nearest")
+    return noise * (np.radians(0.4) / np.sqrt(1.0 / (2.0 * np.sqrt(np.pi) * sigma)))
 
 
 # --- Poses and motion generators -------------------------------------------------------------
@@ -309,26 +373,94 @@ def add_calibration(builder: MotionBuilder, rng: np.random.Generator, hold_s: fl
     builder.hold(hold_s + 0.3, Phase.CALIB_FORWARD)
 
 
-def random_joint_target(rng: np.random.Generator) -> np.ndarray:
-    """A natural arm pose: broad over the joint ranges, denser where people usually hold their arm."""
-    low, high = JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1]
-    # Beta draws keep poses off the hard limits; the shapes put the mass where arms usually are
-    # (below the shoulder, forearm near horizontal, screen up), tuned so that the simulated gravity
-    # and motion statistics come close to the authors' recordings (watch-protocol.md, last section).
-    shapes = np.array([[2.0, 2.6], [1.2, 3.2], [2.6, 1.4], [1.3, 2.6], [5.0, 1.3]])
-    return low + rng.beta(shapes[:, 0], shapes[:, 1]) * (high - low)
+def natural_swivel(wrist: np.ndarray, reach: float, rng: np.random.Generator) -> float:
+    """The elbow's swivel angle people choose for a hand position, with personal variation.
+
+    People keep the elbow low and let it rise and swing out as the hand goes up or across the body;
+    studies of natural reaching predict the swivel angle from the hand position to within about ten
+    degrees. This is that kind of model: a smooth function of the hand position plus noise.
+    """
+    x, y, z = np.asarray(wrist) / reach
+    return float(0.5 + 0.7 * max(z + 0.2, 0.0) + 0.35 * max(-y, 0.0) + 0.2 * x + rng.normal(0.0, 0.15))
+
+
+def natural_twist(wrist: np.ndarray, reach: float, rng: np.random.Generator) -> float:
+    """A natural forearm twist for a hand position: palm down low in front, turning as it rises."""
+    x, y, z = np.asarray(wrist) / reach
+    twist = np.radians(20.0 - 45.0 * z - 20.0 * y) + rng.normal(0.0, np.radians(40.0))
+    return float(np.clip(twist, *JOINT_LIMITS[4]))
+
+
+def random_wrist_target(subject: Subject, rng: np.random.Generator) -> np.ndarray:
+    """A hand position anywhere in the arm's reachable space, outside the torso and head.
+
+    Directions cover everything from across the chest to out to the left and from hanging down to
+    overhead; distances are uniform in volume between a bent and a stretched arm.
+    """
+    reach = subject.reach_m
+    while True:
+        azimuth = rng.uniform(np.radians(-80), np.radians(150))
+        # Uniform over the sphere would put half the reaches above the shoulder; hands spend
+        # most of their time lower, so the height is drawn with more weight below.
+        low, high = np.sin(np.radians(-88)), np.sin(np.radians(80))
+        elevation = np.arcsin(low + (high - low) * rng.beta(1.2, 3.0))
+        distance = reach * rng.uniform(0.45**3, 0.97**3) ** (1 / 3)
+        target = distance * np.array(
+            [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
+        )
+        if not _inside_body(target):
+            return target
+
+
+def _passes_shoulder(start: np.ndarray, end: np.ndarray, radius: float) -> bool:
+    """Whether the straight line from ``start`` to ``end`` comes within ``radius`` of the shoulder."""
+    chord = end - start
+    along = np.clip(-(start @ chord) / max(chord @ chord, 1e-12), 0.0, 1.0)
+    return bool(np.linalg.norm(start + along * chord) < radius)
+
+
+def _inside_body(point: np.ndarray) -> bool:
+    """Whether a body-frame point is inside the torso or the head (left shoulder at the origin)."""
+    x, y, z = point
+    in_torso = -0.14 < x < 0.12 and -0.40 < y < 0.02 and z < 0.05
+    in_head = -0.12 < x < 0.14 and -0.29 < y < -0.07 and 0.05 <= z < 0.35
+    return in_torso or in_head
 
 
 def add_random_motion(builder: MotionBuilder, rng: np.random.Generator, seconds: float) -> None:
-    """Natural random arm motion for ``seconds``: moves between natural poses, with short pauses."""
-    elapsed = 0.0
+    """Natural random arm motion for ``seconds``: the hand goes anywhere it can reach.
+
+    Each move carries the hand to a new place in the reachable space on a slightly curved path with
+    a minimum-jerk speed profile (how people move their hands), the elbow and forearm taking the
+    natural posture for it (:func:`natural_swivel`, :func:`natural_twist`); some moves only turn the
+    wrist in place, some pause.
+    """
+    subject, elapsed = builder.subject, 0.0
     while elapsed < seconds:
-        target = random_joint_target(rng)
-        distance = np.linalg.norm(target - builder.joints)
-        duration = float(np.clip(rng.uniform(0.3, 0.7) * distance / builder.subject.speed, 0.3, 2.0))
-        builder.move_joints(target, duration, Phase.RANDOM)
+        here = builder.wrist_position()
+        if rng.random() < 0.1:  # turn the forearm and swing the elbow with the hand kept in place
+            target, duration = here, rng.uniform(0.25, 0.6) / subject.speed
+        else:
+            target = random_wrist_target(subject, rng)
+            if _passes_shoulder(here, target, 0.45 * subject.reach_m):
+                continue
+            distance = np.linalg.norm(target - here)
+            duration = float(np.clip((0.15 + distance / rng.uniform(0.6, 1.2)) / subject.speed, 0.25, 2.0))
+        middle = 0.5 * (here + target) + rng.normal(0.0, 0.06, 3) * np.linalg.norm(target - here)
+        # Hands go around the shoulder, not through it.
+        middle *= max(1.0, 0.55 * subject.reach_m / max(np.linalg.norm(middle), 1e-3))
+        waypoints = np.array([middle, target])
+        if _inside_body(waypoints[0]):
+            waypoints = waypoints[1:]
+        builder.move_wrist(
+            waypoints,
+            duration,
+            Phase.RANDOM,
+            swivel=natural_swivel(target, subject.reach_m, rng),
+            twist=natural_twist(target, subject.reach_m, rng),
+        )
         elapsed += duration
-        if rng.random() < 0.25:
+        if rng.random() < 0.2:
             pause = rng.uniform(0.1, 0.8)
             builder.hold(pause, Phase.RANDOM)
             elapsed += pause
