@@ -331,12 +331,12 @@ def _centripetal_segment(p0, p1, p2, p3, samples: int = 64) -> np.ndarray:
 
 
 def _sway(n: int, rng: np.random.Generator) -> np.ndarray:
-    """Slow postural sway of the joints, about half a degree, smooth in time (below about 2 Hz)."""
+    """Slow postural sway of the joints, a quarter of a degree, smooth in time (below about 2 Hz)."""
     from scipy.ndimage import gaussian_filter1d
 
     sigma = 0.12 * MOTION_RATE_HZ
     noise = gaussian_filter1d(rng.normal(0.0, 1.0, size=(n, 5)), sigma, axis=0, mode="nearest")
-    return noise * (np.radians(0.4) / np.sqrt(1.0 / (2.0 * np.sqrt(np.pi) * sigma)))
+    return noise * (np.radians(0.25) / np.sqrt(1.0 / (2.0 * np.sqrt(np.pi) * sigma)))
 
 
 # --- Poses and motion generators -------------------------------------------------------------
