@@ -59,7 +59,7 @@ def test_markers_give_the_demos_and_their_goals(marked):
     np.testing.assert_allclose(demo_set.goals, session.goals_world)
     assert all(d["segment_source"] == "events" and d["goal_source"] == "markers" for d in demo_set.demos)
     assert demo_set.summary()["replay_success"] >= 5
-    assert all(d["wrist_error_cm"] < 8 for d in demo_set.demos)
+    assert all(0 < d["wrist_error_cm"] < 15 for d in demo_set.demos)  # accuracy is the pose stage's; see e2e
 
 
 def test_the_folder_loads_back_with_imitation_trajectories_of_the_env_horizon(marked):

@@ -44,6 +44,8 @@ OBSERVATION_LAYOUT = (
     "released",
     "elapsed_fraction",
 )
+#: Seed of the MC-dropout masks, so that building is repeatable.
+MC_SEED = 0
 #: Demos whose wrist samples are multimodal more often than this are flagged.
 MULTIMODAL_WARN_FRACTION = 0.2
 
@@ -223,7 +225,7 @@ def load_demos(out_dir: str | os.PathLike) -> DemoSet:
 
 def summary_table(demo_set: DemoSet) -> str:
     """A plain-text table of the demos: goal, duration, corrections, replay outcome, wrist error."""
-    header = f"{'demo':>4}  {'goal x,y,z (m)':<20} {'secs':>5} {'spread':>7} {'start/goal fix':>14} {'speed':>5}  {'replay':<9} {'error':>7} {'vs truth':>8}"
+    header = f"{'demo':>4}  {'goal x,y,z (m)':<20} {'secs':>5} {'spread':>7} {'start/goal fix':>14} {'speed':>5}  {'replay':<9} {'miss':>7} {'wrist err':>9}"
     lines = [header, "-" * len(header)]
     for d in demo_set.demos:
         goal = ",".join(f"{v:.3f}" for v in d["goal"])
@@ -232,7 +234,7 @@ def summary_table(demo_set: DemoSet) -> str:
         lines.append(
             f"{d['index']:>4}  {goal:<20} {d['duration_s']:>5.2f} {100 * d['wrist_spread_m']:>5.1f}cm "
             f"{100 * d['start_correction_m']:>5.1f}/{100 * d['goal_correction_m']:<4.1f}cm "
-            f"{d['time_scale']:>5.2f}  {outcome:<9} {100 * d['placement_error_m']:>5.1f}cm {truth:>8}"
+            f"{d['time_scale']:>5.2f}  {outcome:<9} {100 * d['placement_error_m']:>5.1f}cm {truth:>9}"
         )
     return "\n".join(lines)
 
@@ -328,7 +330,11 @@ def _session_demos(
     notes += segmentation.notes
     demo_rows = [np.arange(seg.start, seg.stop) for seg in segmentation.segments]
     if demo_rows:
-        pose = predictor.predict_rows(features, sequence_start, upper, lower, mc_samples, rows=np.concatenate(demo_rows))
+        import torch
+
+        with torch.random.fork_rng():  # the same session gives the same demos, run after run
+            torch.manual_seed(MC_SEED)
+            pose = predictor.predict_rows(features, sequence_start, upper, lower, mc_samples, rows=np.concatenate(demo_rows))
         offsets = np.cumsum([0] + [len(rows) for rows in demo_rows])
     demos = []
     for number, (seg, rows) in enumerate(zip(segmentation.segments, demo_rows)):

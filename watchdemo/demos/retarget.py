@@ -13,7 +13,7 @@ Steps, each one plain and stated in the demo's record (nothing is corrected sile
    demo (minimum-jerk weights); the size of both corrections is recorded. Where the pose
    model's error would run the path into the shelf's panels, it is kept in front of them until it
    is level with the goal's compartment (the largest such move is recorded too).
-5. Time: resample to the env's control period, slower where the path is faster than the arm can
+5. Time: drop the still lead-in and tail, resample to the env's control period, slower where the path is faster than the arm can
    follow, faster where it is longer than the episode allows (the factor is recorded), so that
    every demo fits the fixed horizon with time to release the cube and let it settle.
 """
@@ -54,10 +54,16 @@ FRONT_GAP_M = 0.015
 SIDE_GAP_M = 0.03
 CEILING_GAP_M = 0.03
 FLOOR_GAP_M = 0.006
+#: Extra room above a board's front edge while the cube passes over it.
+EDGE_GAP_M = 0.015
 #: Distance in front of the shelf over which the final approach is drawn into the compartment.
-APPROACH_M = 0.06
+APPROACH_M = 0.12
+#: Control steps over which a path that starts near the shelf is drawn level with the opening.
+LIFT_STEPS = 5
 #: Goals stay this far inside the shelf's front and in front of its dividers.
 GOAL_INSET_M = 0.01
+#: Wrist speed below which the start and end of a demo count as still (and are not replayed).
+MOVING_SPEED_M_S = 0.02
 #: Control steps kept free after the release, so the cube can fall and settle before the horizon.
 SETTLE_STEPS = 6
 #: Fraction of the env's top speed a retargeted path may ask for (the rest is tracking margin).
@@ -126,32 +132,43 @@ def snap_goal(point_world: np.ndarray) -> np.ndarray | None:
 
 
 def keep_clear(path: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, float]:
-    """``path`` kept out of the shelf's panels: it enters only straight into the goal's compartment.
+    """``path`` kept out of the shelf's panels: it goes in only where the goal's compartment is open.
 
     The pose model's error can put a path a few centimetres into a wall, a board's edge or a
-    divider, where the robot would strike it. On the final approach (from the last time the path
-    is :data:`APPROACH_M` in front of the shelf) the path is drawn into the opening of the goal's
-    compartment, fully by the time it reaches the shelf's front (less room for the cube and
-    gripper); before that, no point goes beyond the front. No point goes deeper than the
-    dividers' front. Returns the path and the largest move (metres), which the demo's record states.
+    divider, where the robot would strike it. A point that is not level with the opening of the
+    goal's compartment (between its floor and ceiling and inside the side walls, with room for
+    the cube and gripper) is drawn level with it on the final approach, over the last
+    :data:`APPROACH_M` in front of the shelf; a point still not level is held back in front of
+    the shelf, the further the more it is off (a funnel), so the path goes in only when level. No point goes deeper than the dividers' front. Returns the path and
+    the largest move (metres), which the demo's record states.
     """
     heights = np.asarray(BOARD_TOPS) + CUBE_HALF
     board = int(np.argmin(np.abs(heights - goal[2])))
     ceiling = BOARD_TOPS[board + 1] - PANEL_THICKNESS if board + 1 < len(BOARD_TOPS) else TOP_UNDERSIDE_Z
     half_opening = max(SHELF_HALF_WIDTH - PANEL_THICKNESS - CUBE_HALF - SIDE_GAP_M, abs(float(goal[1])))
-    low, high = BOARD_TOPS[board] + CUBE_HALF + FLOOR_GAP_M, ceiling - CUBE_HALF - CEILING_GAP_M
+    high = ceiling - CUBE_HALF - CEILING_GAP_M
     front = SHELF_FRONT_X - CUBE_HALF - FRONT_GAP_M
     deepest = max(DIVIDER_FRONT_X - CUBE_HALF - GOAL_INSET_M, float(goal[0]))
     clear = np.array(path, dtype=float)
     clear[:, 0] = np.minimum(clear[:, 0], deepest)
+    # Higher over the board's front edge, down to the release height once the cube is over the board.
+    over_board = np.clip((clear[:, 0] - front) / (SHELF_FRONT_X + CUBE_HALF - front), 0.0, 1.0)
+    low = BOARD_TOPS[board] + CUBE_HALF + FLOOR_GAP_M + EDGE_GAP_M * (1.0 - over_board)
+    # The final approach, from the last point well in front of the shelf, is drawn level with the
+    # opening as it nears the front ...
     far = np.flatnonzero(clear[:, 0] < front - APPROACH_M)
-    approach = np.arange(len(clear)) > (far[-1] if len(far) else -1)
-    # A path that starts within the approach distance is drawn in from its start, which stays put.
-    ramp_from = front - APPROACH_M if len(far) else min(max(front - APPROACH_M, clear[0, 0]), front - 1e-3)
-    weight = np.where(approach, np.clip((clear[:, 0] - ramp_from) / (front - ramp_from), 0.0, 1.0), 0.0)
-    opening = np.column_stack([np.clip(clear[:, 1], -half_opening, half_opening), np.clip(clear[:, 2], low, high)])
-    clear[:, 1:] += weight[:, None] * (opening - clear[:, 1:])
-    clear[~approach, 0] = np.minimum(clear[~approach, 0], front)
+    approach = np.arange(len(clear)) > (far[-1] if len(far) else 0)
+    weight = np.where(approach, np.clip((clear[:, 0] - front + APPROACH_M) / APPROACH_M, 0.0, 1.0), 0.0)
+    weight *= np.minimum(np.arange(len(clear)) / LIFT_STEPS, 1.0)  # the start stays put, the lift is gradual
+    level = np.column_stack([np.clip(clear[:, 1], -half_opening, half_opening), np.clip(clear[:, 2], low, high)])
+    clear[:, 1:] += weight[:, None] * (level - clear[:, 1:])
+    # ... and whatever is still not level waits in front of the shelf.
+    off_y = np.maximum(np.abs(clear[:, 1]) - half_opening, 0.0)
+    off_z = np.maximum(low - clear[:, 2], 0.0) + np.maximum(clear[:, 2] - high, 0.0)
+    off = np.hypot(off_y, off_z)
+    limit = np.where(off > 0.0, front - np.minimum(off, APPROACH_M), deepest)
+    limit = np.maximum(limit, min(clear[0, 0], front))  # never back past the start, which stays put
+    clear[:, 0] = np.minimum(clear[:, 0], limit)
     return clear, float(np.linalg.norm(clear - path, axis=1).max(initial=0.0))
 
 
@@ -185,6 +202,34 @@ def resample(times_s: np.ndarray, points: np.ndarray, timing: EnvTiming) -> tupl
     grid = np.linspace(times_s[0], times_s[-1], steps + 1)
     resampled = np.stack([np.interp(grid, times_s, points[:, k]) for k in range(3)], axis=1)
     return resampled, duration / (steps * timing.period_s)
+
+
+def _moving_span(times_s: np.ndarray, points: np.ndarray) -> slice:
+    """The part of a path from the wrist's first to its last motion faster than :data:`MOVING_SPEED_M_S`.
+
+    The still lead-in and tail would only take steps from the episode's fixed horizon.
+    """
+    speed = np.linalg.norm(np.gradient(points, times_s, axis=0), axis=1)
+    moving = np.flatnonzero(speed > MOVING_SPEED_M_S)
+    if len(moving) < 2:
+        return slice(0, len(points))
+    return slice(int(moving[0]), int(moving[-1]) + 1)
+
+
+def within_speed(path: np.ndarray, timing: EnvTiming, time_scale: float) -> tuple[np.ndarray, float]:
+    """``path`` played slower where its corrections made a step faster than the arm follows closely.
+
+    Returns the path, resampled evenly in time to more steps (at most the episode allows), and
+    the time scale updated to match.
+    """
+    steps = len(path) - 1
+    fastest = np.abs(np.diff(path, axis=0)).max(initial=0.0) / (SPEED_MARGIN * timing.step_length_m)
+    wanted = int(min(np.ceil(steps * fastest - 1e-9), timing.max_motion_steps))
+    if wanted <= steps:
+        return path, time_scale
+    grid = np.linspace(0.0, steps, wanted + 1)
+    slower = np.stack([np.interp(grid, np.arange(steps + 1), path[:, k]) for k in range(3)], axis=1)
+    return slower, time_scale * steps / wanted
 
 
 def release_point(goal: np.ndarray) -> np.ndarray:
@@ -224,10 +269,12 @@ def retarget(
         if goal is None:
             return None
     goal = np.asarray(goal, dtype=float)
-    path, scale = resample(grid, smooth, timing)
+    moving = _moving_span(grid, smooth)
+    path, scale = resample(grid[moving], smooth[moving], timing)
     wrist_world = np.stack([np.interp(times_s - times_s[0], grid, smooth[:, k]) for k in range(3)], axis=1)
     start, end = np.asarray(start_world, dtype=float), release_point(goal)
     clear, clearance = keep_clear(anchor(path, start, end), goal)
+    clear, scale = within_speed(clear, timing, scale)
     return RetargetedPath(
         path=clear,
         goal=goal,

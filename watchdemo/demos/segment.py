@@ -237,6 +237,11 @@ def segment_by_motion(rests: Rests, times_s: np.ndarray) -> Segmentation:
         start = max(rests.holds[leave][1] - margin, rests.holds[leave][0])
         segments.append(Segment(start, min(a + margin, b), goal, "motion"))
         leave = None
+    if len(notes) > len(segments):
+        notes.append(
+            f"{len(notes)} of {len(notes) + len(segments)} movements from the start did not rest on a shelf board as "
+            "estimated: is the watch on the left wrist, worn as the app expects, and is the session's placement right?"
+        )
     return Segmentation(segments, notes)
 
 
