@@ -118,7 +118,12 @@ def _register_record(subparsers: argparse._SubParsersAction) -> None:
     subject.add_argument("--subject", default="", metavar="NAME", help="who wore the watch")
     subject.add_argument("--upper-arm", type=arm_length, default=None, metavar="M", help="shoulder-to-elbow length, metres")
     subject.add_argument("--lower-arm", type=arm_length, default=None, metavar="M", help="elbow-to-wrist length, metres")
-    subject.add_argument("--handedness", choices=("left", "right"), default=None, help="the subject's dominant hand")
+    subject.add_argument(
+        "--handedness",
+        choices=("left", "right"),
+        default="left",
+        help="the wrist the watch is worn on (default: %(default)s; the pose model is made for the left wrist)",
+    )
     subject.add_argument("--app-version", default="0.4.x", help="version of the watch app (default: %(default)s)")
     add_placement_options(parser)
     parser.set_defaults(func=_record)
