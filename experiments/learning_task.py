@@ -38,6 +38,7 @@ RESULTS = Path(__file__).with_name("results")
 VARIANTS = {
     "gail": {},
     "gail-no-task-term": {"task_weight": 0.0},
+    "gail-task-xyz": {"task_axes": "xyz"},
     "gail-no-relabel": {"relabel": "none"},
     "gail-plain": {"task_weight": 0.0, "relabel": "none"},
     "gail+hindsight": {"relabel": "hindsight+shift"},

@@ -74,3 +74,18 @@ def test_eval_cli_prints_one_json_line_last_and_writes_plots_and_a_video(scripte
 
     with Image.open(tmp_path / "v.gif") as gif:
         assert gif.n_frames > 20 and gif.size == (320, 240)  # (still frames are merged)
+
+
+def test_the_task_term_is_minus_weight_times_distance_and_xy_ignores_height():
+    import torch as th
+
+    from watchdemo.policies import layout
+    from watchdemo.policies.rewards import task_term
+
+    obs = np.zeros((2, layout.SIZE), dtype=np.float32)
+    obs[:, layout.DESIRED] = [0.47, 0.0, 0.17]
+    obs[0, layout.ACHIEVED] = [0.47, 0.03, 0.17 + 0.04]  # 3 cm across, 4 cm above
+    obs[1, layout.ACHIEVED] = [0.47, 0.0, 0.17]
+    np.testing.assert_allclose(task_term(obs, 3.0, "xyz"), [-0.15, 0.0], atol=1e-6)
+    np.testing.assert_allclose(task_term(obs, 3.0, "xy"), [-0.09, 0.0], atol=1e-6)
+    np.testing.assert_allclose(task_term(th.as_tensor(obs), 3.0, "xy").numpy(), [-0.09, 0.0], atol=1e-6)

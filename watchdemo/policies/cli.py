@@ -15,7 +15,7 @@ from watchdemo.errors import UserError
 
 #: ``watchdemo train`` options that map one to one onto :class:`TrainConfig` fields.
 _CONFIG_OPTIONS = (
-    "algo", "timesteps", "seed", "task_weight", "warm_start_epochs", "relabel", "normalize",
+    "algo", "timesteps", "seed", "task_weight", "task_axes", "warm_start_epochs", "relabel", "normalize",
     "bc_epochs", "n_envs", "vec_env", "train_goals",
 )
 
@@ -61,6 +61,8 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     aids = parser.add_argument_group("aids for GAIL from few demos (each can be switched off)")
     aids.add_argument("--task-weight", type=float, help="weight w of the dense task term -w*|cube-goal| (m) added "
                       "to the generator's reward each step; 0 = plain GAIL (default 3)")
+    aids.add_argument("--task-axes", choices=("xy", "xyz"), help="distance the task term measures: xy = horizontal "
+                      "only, the board sets the height (default); xyz also pulls the held cube down onto the board")
     aids.add_argument("--warm-start-epochs", type=int, help="behaviour-cloning epochs before GAIL/PPO (default 0)")
     aids.add_argument("--relabel", choices=("none", "hindsight", "shift", "hindsight+shift"),
                       help="goal relabelling of the demos: hindsight = goal where the cube came to rest; "

@@ -28,6 +28,8 @@ class TrainConfig:
         seed: seeds the networks, the envs' resets and the training goal draw's order.
         task_weight: weight of the dense task term ``-w * |cube - goal|`` (m) added to the GAIL
             generator's reward every step (0 = plain GAIL); PPO's whole reward.
+        task_axes: the distance of the task term: ``xy`` (horizontal only: the board sets the
+            height) or ``xyz``.
         warm_start_epochs: behaviour-cloning epochs on the demos before GAIL or PPO (0 = none).
         relabel: goal relabelling of the demos: ``none``, ``hindsight`` (goal = where the cube came
             to rest), ``shift`` (replayed copies bent towards shifted goals) or ``hindsight+shift``.
@@ -54,6 +56,7 @@ class TrainConfig:
     timesteps: int = 200_000
     seed: int = 0
     task_weight: float = 3.0
+    task_axes: str = "xy"
     warm_start_epochs: int = 0
     relabel: str = "shift"
     normalize: bool = False
@@ -83,6 +86,8 @@ class TrainConfig:
             raise UserError(f"unknown algo {self.algo!r}: use one of {', '.join(ALGOS)}")
         if self.relabel not in RELABEL_MODES:
             raise UserError(f"unknown relabelling {self.relabel!r}: use one of {', '.join(RELABEL_MODES)}")
+        if self.task_axes not in ("xy", "xyz"):
+            raise UserError(f"unknown task axes {self.task_axes!r}: use 'xy' or 'xyz'")
         if self.vec_env not in ("dummy", "subproc"):
             raise UserError(f"unknown vec env {self.vec_env!r}: use 'dummy' or 'subproc'")
         if self.algo in ("gail", "ppo") and self.timesteps < self.round_steps:

@@ -3,6 +3,9 @@
 The demos carry the path's shape (lift over the board edge); a dense task term carries the
 precision. The task term is ``-weight * |cube - goal|`` (metres) after every step, computed from
 the flattened next observation, so it needs nothing but the observation the learners already see.
+By default only the horizontal distance counts (``axes="xy"``): the board the cube lands on sets
+its height, and a term that also pulls the *held* cube down makes the policy press it (and the
+gripper) onto the board, or clip the board's front edge, before letting go.
 
 * ``PPO`` on the task term alone: the env's reward replaced by :func:`task_reward_fn` through
   ``imitation``'s ``RewardVecEnvWrapper``.
@@ -21,19 +24,24 @@ from imitation.rewards import reward_nets
 from watchdemo.policies import layout
 
 
-def task_term(next_obs: np.ndarray | th.Tensor, weight: float) -> np.ndarray | th.Tensor:
-    """``-weight`` times the cube's distance to the goal (m), per row of flattened observations."""
-    difference = next_obs[:, layout.ACHIEVED] - next_obs[:, layout.DESIRED]
+#: Axes the task term may measure the distance along.
+TASK_AXES = {"xy": 2, "xyz": 3}
+
+
+def task_term(next_obs: np.ndarray | th.Tensor, weight: float, axes: str = "xy") -> np.ndarray | th.Tensor:
+    """``-weight`` times the cube's distance (m) to the goal along ``axes``, per row of flattened observations."""
+    count = TASK_AXES[axes]
+    difference = next_obs[:, layout.ACHIEVED][:, :count] - next_obs[:, layout.DESIRED][:, :count]
     if isinstance(difference, th.Tensor):
         return -weight * th.linalg.norm(difference, dim=1)
     return -weight * np.linalg.norm(difference, axis=1)
 
 
-def task_reward_fn(weight: float):
+def task_reward_fn(weight: float, axes: str = "xy"):
     """A ``RewardFn`` (obs, acts, next_obs, dones) -> rewards giving the task term alone."""
 
     def reward(obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray, dones: np.ndarray) -> np.ndarray:
-        return task_term(next_obs, weight).astype(np.float32)
+        return task_term(next_obs, weight, axes).astype(np.float32)
 
     return reward
 
@@ -41,12 +49,13 @@ def task_reward_fn(weight: float):
 class TaskTermReward(reward_nets.ForwardWrapper):
     """A reward net's output plus the task term of the next observation."""
 
-    def __init__(self, base: reward_nets.RewardNet, weight: float) -> None:
+    def __init__(self, base: reward_nets.RewardNet, weight: float, axes: str = "xy") -> None:
         super().__init__(base)
         self.weight = weight
+        self.axes = axes
 
     def forward(self, state: th.Tensor, action: th.Tensor, next_state: th.Tensor, done: th.Tensor) -> th.Tensor:
-        return self.base(state, action, next_state, done) + task_term(next_state, self.weight)
+        return self.base(state, action, next_state, done) + task_term(next_state, self.weight, self.axes)
 
 
 class TaskTermGAIL(GAIL):
@@ -56,9 +65,11 @@ class TaskTermGAIL(GAIL):
     wrapped with) changes; discriminator training uses the raw logits as in :class:`GAIL`.
     """
 
-    def __init__(self, *, reward_net: reward_nets.RewardNet, task_weight: float, **kwargs) -> None:
+    def __init__(
+        self, *, reward_net: reward_nets.RewardNet, task_weight: float, task_axes: str = "xy", **kwargs
+    ) -> None:
         processed = RewardNetFromDiscriminatorLogit(reward_net)
-        self._generator_reward = TaskTermReward(processed, task_weight) if task_weight else processed
+        self._generator_reward = TaskTermReward(processed, task_weight, task_axes) if task_weight else processed
         super().__init__(reward_net=reward_net, **kwargs)
 
     @property

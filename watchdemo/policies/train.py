@@ -225,6 +225,7 @@ def train(
             gen_algo=model,
             reward_net=reward_net,
             task_weight=config.task_weight,
+            task_axes=config.task_axes,
             n_disc_updates_per_round=config.disc_updates,
             disc_opt_kwargs={"lr": config.disc_learning_rate},
             custom_logger=logger,
@@ -232,7 +233,7 @@ def train(
         )
         policy_env: VecEnv = gail.venv_train
     elif config.algo == "ppo":
-        policy_env = RewardVecEnvWrapper(venv, reward_fn=task_reward_fn(config.task_weight))
+        policy_env = RewardVecEnvWrapper(venv, reward_fn=task_reward_fn(config.task_weight, config.task_axes))
     else:
         policy_env = venv
     normalizer = None
