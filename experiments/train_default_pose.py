@@ -3,13 +3,15 @@
     .venv/bin/python experiments/train_default_pose.py [--out PATH] [--subjects N] [--minutes M]
 
 Virtual subjects from the ``train`` seed range (see :mod:`watchdemo.pose.synthetic`), early stopping
-on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion; writes
+on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion and, apart,
+reach-and-place demos to shelf goals; writes
 ``experiments/results/default_pose.json`` with the settings, the training history and the figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -31,21 +33,25 @@ MODEL = PoseModelConfig(arch="lstm", target="sixd", window=8, lstm_hidden=64, ls
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "watchdemo" / "pose" / "default_model.pt")
-    parser.add_argument("--subjects", type=int, default=120, help="training subjects")
+    parser.add_argument("--subjects", type=int, default=100, help="training subjects")
     parser.add_argument("--val-subjects", type=int, default=12)
     parser.add_argument("--eval-subjects", type=int, default=12)
-    parser.add_argument("--minutes", type=float, default=25.0, help="training time budget")
+    parser.add_argument("--epochs", type=int, default=40, help="at most this many epochs (early stopping may end sooner)")
+    parser.add_argument("--minutes", type=float, default=None, help="optional time budget (makes the result depend on the CPU)")
     parser.add_argument("--rows-per-epoch", type=int, default=200_000)
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
     spec = SyntheticSpec()
     train = synthetic_dataset(subject_seeds("train", args.subjects), spec)
     val = synthetic_dataset(subject_seeds("val", args.val_subjects), spec)
-    training = TrainingConfig(rows_per_epoch=args.rows_per_epoch, max_minutes=args.minutes, batch_size=512)
+    training = TrainingConfig(
+        rows_per_epoch=args.rows_per_epoch, max_epochs=args.epochs, max_minutes=args.minutes, batch_size=512
+    )
     result = train_pose_model(MODEL, train, val, training)
     metadata = {
+        "name": "default",
         "trained_by": "experiments/train_default_pose.py",
         "train_subject_seeds": [0, args.subjects - 1],
         "train_rows": len(train),
@@ -55,21 +61,27 @@ def main() -> None:
     result.model.save(args.out, metadata)
 
     predictor = PosePredictor.load(args.out)
-    test = synthetic_dataset(subject_seeds("eval", args.eval_subjects, seed=0), SyntheticSpec(shelf_goals=0))
+    test_seeds = subject_seeds("eval", args.eval_subjects, seed=0)
+    test = synthetic_dataset(test_seeds, SyntheticSpec(shelf_goals=0))
     started = time.monotonic()
     report = evaluate(predictor, test, mc_samples=30)
+    eval_seconds = time.monotonic() - started
+    shelf = evaluate(predictor, synthetic_dataset(test_seeds, SyntheticSpec(random_seconds=0, shelf_goals=6)), mc_samples=30)
     summary = {
         "model": str(args.out.relative_to(ROOT)) if args.out.is_relative_to(ROOT) else str(args.out),
-        "config": vars(MODEL) if hasattr(MODEL, "__dict__") else {},
+        "config": dataclasses.asdict(MODEL),
+        "training_config": dataclasses.asdict(training),
         **metadata,
         "eval": report["overall"],
+        "eval_shelf_demos": shelf["overall"],
         "eval_mc_samples": 30,
-        "eval_seconds": round(time.monotonic() - started, 1),
+        "eval_seconds": round(eval_seconds, 1),
         "history": result.history,
     }
     out = ROOT / "experiments" / "results" / "default_pose.json"
     out.write_text(json.dumps(summary, indent=1))
-    print(json.dumps(report["overall"]))
+    print("natural motion:", json.dumps(report["overall"]))
+    print("shelf demos:", json.dumps(shelf["overall"]))
 
 
 if __name__ == "__main__":

@@ -50,6 +50,7 @@ def test_mc_samples_are_returned_and_summarised(predictor):
     result = predictor.predict_session(session.fields, 0.3, 0.25, mc_samples=40, return_samples=True)
     n = len(session.fields)
     assert result.wrist_samples.shape == (n, 40, 3) and result.elbow_samples.shape == (n, 40, 3)
+    assert result.samples["wrist"] is result.wrist_samples
     np.testing.assert_allclose(result.wrist_mean, result.wrist_samples.mean(axis=1), atol=1e-5)
     np.testing.assert_allclose(result.wrist_std, result.wrist_samples.std(axis=1), atol=1e-5)
     assert result.multimodal.shape == (n,) and result.wrist_spread.shape == (n,)
@@ -85,17 +86,20 @@ def _held_pose_fields(joints_deg, seed: int):
 
 
 def test_an_ambiguous_pose_has_a_larger_spread_than_an_unambiguous_one(predictor):
-    # Arm hanging straight down: the forearm pointing down leaves the upper arm no other place.
-    # Forearm level and pointing forward: the elbow may hang at the side (bent 90 degrees) or the
-    # whole arm may be stretched forward; the watch reads nearly the same in both.
+    # Arm hanging straight down: a forearm pointing down leaves the upper arm nowhere else to be
+    # within the joint limits. Forearm pointing straight up: the arm may be stretched overhead, or
+    # the upper arm level with the elbow bent; the watch's orientation is the same, and only the
+    # noisy barometer (about 0.04 hPa between the two) tells them apart.
     hanging = [5.0, -88.0, 0.0, 5.0, 0.0]
-    forearm_forward = [0.0, -60.0, 0.0, 60.0, 85.0]
-    spreads = {}
-    for name, joints in (("hanging", hanging), ("forward", forearm_forward)):
-        values = []
+    overhead = [30.0, 120.0, 0.0, 10.0, 0.0]
+    spread, flagged = {}, {}
+    for name, joints in (("hanging", hanging), ("overhead", overhead)):
+        spreads, multimodal_share = [], []
         for seed in range(3):
             fields, subject = _held_pose_fields(joints, seed)
             result = predictor.predict_session(fields, subject.upper_arm_m, subject.lower_arm_m, mc_samples=150)
-            values.append(result.wrist_spread[-200:].mean())
-        spreads[name] = float(np.mean(values))
-    assert spreads["forward"] > 1.5 * spreads["hanging"], spreads
+            spreads.append(result.wrist_spread[-200:].mean())
+            multimodal_share.append(result.multimodal[-200:].mean())
+        spread[name], flagged[name] = float(np.mean(spreads)), float(np.mean(multimodal_share))
+    assert spread["overhead"] > 1.5 * spread["hanging"], spread
+    assert flagged["overhead"] > flagged["hanging"], flagged

@@ -134,6 +134,8 @@ def _train(args: argparse.Namespace) -> int:
         raise UserError(f"cannot write {args.out}: directory {args.out.parent} does not exist")
     train, val = _training_data(args)
     if args.arch == "ff":
+        if args.stateful:
+            raise UserError("--stateful needs --arch lstm: the feed-forward network sees one datagram at a time")
         model_config = PoseModelConfig.paper_ff(args.target)
     else:
         model_config = PoseModelConfig(

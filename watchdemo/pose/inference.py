@@ -5,7 +5,11 @@ the body frame, each with a spread (per-axis standard deviation of the MC sample
 samples, and a per-datagram *multimodality* flag: the wrist samples form two or more well-separated
 clusters (Section III-D of the seed paper), as they do when the watch cannot tell two arm poses
 apart. :class:`StreamingPredictor` does the same one datagram at a time, for live use; both see
-the same windows, so with ``mc_samples=0`` (dropout off) they agree exactly.
+the same windows (or, for a stateful LSTM, the same state), so with ``mc_samples=0`` (dropout off)
+they agree exactly.
+
+Where the cost goes: the deterministic trunk (the LSTM) runs once per datagram; only the small
+dropout head runs once per MC sample, all samples in one batch (see :mod:`watchdemo.pose.models`).
 """
 
 from __future__ import annotations
@@ -60,6 +64,13 @@ class PoseResult:
     multimodal: np.ndarray
     wrist_samples: np.ndarray | None = None
     elbow_samples: np.ndarray | None = None
+
+    @property
+    def samples(self) -> dict[str, np.ndarray] | None:
+        """``{"wrist": (N, S, 3), "elbow": (N, S, 3)}`` when samples were asked for, else None."""
+        if self.wrist_samples is None:
+            return None
+        return {"wrist": self.wrist_samples, "elbow": self.elbow_samples}
 
     @property
     def wrist_spread(self) -> np.ndarray:
@@ -183,8 +194,9 @@ class PosePredictor:
 class StreamingPredictor:
     """Live arm pose: :meth:`push` one datagram, get the pose at that datagram.
 
-    It keeps the last ``window`` feature rows. Without a given calibration it uses the one in the
-    datagrams as soon as they carry one (before that, heading 0 and relative pressure 0).
+    It keeps the last ``window`` feature rows (a stateful LSTM keeps its state instead). Without a
+    given calibration it uses the one in the datagrams as soon as they carry one (before that,
+    heading 0 and relative pressure 0). Each prediction draws fresh dropout masks.
     """
 
     def __init__(

@@ -26,6 +26,7 @@ from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.dataset import PoseDataset
 from watchdemo.pose.features import session_features
 from watchdemo.pose.rotations import quat_to_matrix
+from watchdemo.pose.virtual_human import sample_subject
 from watchdemo.pose.virtual_session import PHASES, VirtualSession, make_session
 
 SPLIT_SEED_BASES = {"train": 0, "val": 100_000, "eval": 1_000_000}
@@ -41,7 +42,7 @@ class SyntheticSpec:
     """What each virtual subject records.
 
     Attributes:
-        random_seconds: length of the natural random motion.
+        random_seconds: length of the natural random motion (0 for no such recording).
         shelf_goals: reach-and-place demonstrations (0 for none).
     """
 
@@ -62,7 +63,12 @@ def subject_seeds(split: str, count: int, seed: int = 0) -> np.ndarray:
 
 def subject_sessions(subject_seed: int, spec: SyntheticSpec) -> list[VirtualSession]:
     """The recordings of one virtual subject."""
-    sessions = [make_session(task="random", seconds=spec.random_seconds, seed=2 * subject_seed)]
+    sessions = []
+    if spec.random_seconds > 0:
+        sessions.append(make_session(task="random", seconds=spec.random_seconds, seed=2 * subject_seed))
+        subject = sessions[0].subject
+    else:  # the same subject make_session draws first from this seed
+        subject = sample_subject(np.random.default_rng(2 * subject_seed))
     if spec.shelf_goals > 0:
         from watchdemo.envs.goals import goal_set
 
@@ -78,7 +84,7 @@ def subject_sessions(subject_seed: int, spec: SyntheticSpec) -> list[VirtualSess
                 goals_world=goals,
                 placement=placement,
                 seed=2 * subject_seed + 1,
-                subject=sessions[0].subject,
+                subject=subject,
             )
         )
     return sessions

@@ -4,7 +4,9 @@ Defaults are the seed paper's (Adam, learning rate 1e-3, mean absolute error, at
 stop after 10 epochs without improvement of the validation loss); the best epoch's weights are kept.
 An epoch may be a random subset of the training rows (``rows_per_epoch``) so that early stopping
 looks often on large data sets, and a wall-clock budget (``max_minutes``) bounds training on a busy
-CPU. Validation subjects must not be training subjects: the caller splits by subject.
+CPU. Gradients are clipped to norm 1 (an addition to the paper's settings: LSTM training on these
+data otherwise blows up now and then). Validation subjects must not be training subjects: the caller
+splits by subject.
 
 Window models learn from one window per labelled row. Stateful LSTMs learn from chunks of
 ``chunk_length`` consecutive rows that start anywhere in a recording with a zero state; the first
@@ -42,6 +44,7 @@ class TrainingConfig:
     chunk_length: int = 128
     burn_in: int = 32
     chunks_per_batch: int = 32
+    max_grad_norm: float | None = 1.0
 
 
 @dataclasses.dataclass
@@ -164,6 +167,8 @@ def train_pose_model(
             loss = train_rows.loss(model, ids)
             optimizer.zero_grad()
             loss.backward()
+            if config.max_grad_norm is not None:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), config.max_grad_norm)
             optimizer.step()
             losses.append(loss.item())
         train_loss = float(np.mean(losses))
