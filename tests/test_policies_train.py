@@ -19,7 +19,8 @@ from watchdemo.policies.config import TrainConfig
 from watchdemo.policies.demos import load_demonstrations
 from watchdemo.policies.train import train
 
-TINY = {"n_envs": 2, "n_steps": 40, "batch_size": 40, "timesteps": 160, "checkpoint_every": 80, "bc_epochs": 2}
+TINY = {"n_envs": 2, "n_steps": 40, "batch_size": 40, "timesteps": 160, "checkpoint_every": 80, "bc_epochs": 2,
+        "warm_start_epochs": 1}
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +29,7 @@ def scripted_demos():
 
 
 def test_gail_run_saves_a_plain_ppo_policy_its_config_and_the_demos_hash(tmp_path, scripted_demos):
-    config = TrainConfig(algo="gail", normalize=True, warm_start_epochs=1, **TINY)
+    config = TrainConfig(algo="gail", normalize=True, **TINY)
     summary = train(config, scripted_demos, tmp_path / "run")
     saved = json.loads((tmp_path / "run" / runs.CONFIG).read_text())
     assert saved["config"] == config.to_dict()
@@ -65,8 +66,8 @@ def test_resume_refuses_other_demos_and_a_new_run_refuses_an_existing_folder(tmp
 
 
 def test_bc_learns_the_demos_actions(tmp_path, scripted_demos):
-    untrained = TrainConfig(algo="bc", relabel="none", **{**TINY, "bc_epochs": 1})
-    trained = TrainConfig(algo="bc", relabel="none", **{**TINY, "bc_epochs": 60})
+    untrained = TrainConfig(algo="bc", relabel="none", normalize=False, **{**TINY, "bc_epochs": 1})
+    trained = TrainConfig(algo="bc", relabel="none", normalize=False, **{**TINY, "bc_epochs": 60})
     errors = []
     for name, config in (("few", untrained), ("many", trained)):
         train(config, scripted_demos, tmp_path / name)

@@ -61,14 +61,14 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     aids = parser.add_argument_group("aids for GAIL from few demos (each can be switched off)")
     aids.add_argument("--task-weight", type=float, help="weight w of the dense task term -w*|cube-goal| (m) added "
                       "to the generator's reward each step; 0 = plain GAIL (default 3)")
-    aids.add_argument("--task-axes", choices=("xy", "xyz"), help="distance the task term measures: xy = horizontal "
-                      "only, the board sets the height (default); xyz also pulls the held cube down onto the board")
-    aids.add_argument("--warm-start-epochs", type=int, help="behaviour-cloning epochs before GAIL/PPO (default 0)")
+    aids.add_argument("--task-axes", choices=("xy", "xyz"), help="distance the task term measures: xyz (default) or "
+                      "xy = horizontal only, the board sets the height")
+    aids.add_argument("--warm-start-epochs", type=int, help="behaviour-cloning epochs before GAIL; 0 = none (default 50)")
     aids.add_argument("--relabel", choices=("none", "hindsight", "shift", "hindsight+shift"),
                       help="goal relabelling of the demos: hindsight = goal where the cube came to rest; "
                       "shift = replayed copies bent towards shifted goals (default shift)")
     aids.add_argument("--normalize", action=argparse.BooleanOptionalAction,
-                      help="normalise the policy's and discriminator's observations (default off)")
+                      help="normalise the policy's and discriminator's observations (default on)")
     more = parser.add_argument_group("other settings")
     more.add_argument("--bc-epochs", type=_positive_int, help="epochs of --algo bc (default 100)")
     more.add_argument("--n-envs", type=_positive_int, help="parallel training envs (default 8)")

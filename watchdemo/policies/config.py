@@ -28,9 +28,11 @@ class TrainConfig:
         seed: seeds the networks, the envs' resets and the training goal draw's order.
         task_weight: weight of the dense task term ``-w * |cube - goal|`` (m) added to the GAIL
             generator's reward every step (0 = plain GAIL); PPO's whole reward.
-        task_axes: the distance of the task term: ``xy`` (horizontal only: the board sets the
-            height) or ``xyz``.
-        warm_start_epochs: behaviour-cloning epochs on the demos before GAIL or PPO (0 = none).
+        task_axes: the distance of the task term: ``xyz`` or ``xy`` (horizontal only: the board
+            sets the height).
+        warm_start_epochs: behaviour-cloning epochs on the demos before GAIL (0 = none); it is what
+            teaches the generator to let go at all (without it, early random releases drop the cube
+            and PPO learns never to release).
         relabel: goal relabelling of the demos: ``none``, ``hindsight`` (goal = where the cube came
             to rest), ``shift`` (replayed copies bent towards shifted goals) or ``hindsight+shift``.
         normalize: standardise the policy's observations (SB3 ``VecNormalize``, statistics first
@@ -56,10 +58,10 @@ class TrainConfig:
     timesteps: int = 200_000
     seed: int = 0
     task_weight: float = 3.0
-    task_axes: str = "xy"
-    warm_start_epochs: int = 0
+    task_axes: str = "xyz"
+    warm_start_epochs: int = 50
     relabel: str = "shift"
-    normalize: bool = False
+    normalize: bool = True
     bc_epochs: int = 100
     n_envs: int = 8
     vec_env: str = "dummy"

@@ -3,9 +3,9 @@
 The demos carry the path's shape (lift over the board edge); a dense task term carries the
 precision. The task term is ``-weight * |cube - goal|`` (metres) after every step, computed from
 the flattened next observation, so it needs nothing but the observation the learners already see.
-By default only the horizontal distance counts (``axes="xy"``): the board the cube lands on sets
-its height, and a term that also pulls the *held* cube down makes the policy press it (and the
-gripper) onto the board, or clip the board's front edge, before letting go.
+With ``axes="xy"`` only the horizontal distance counts (the board the cube lands on sets its
+height), meant to stop the pull on the held cube's height that presses it onto the board; measured
+worse than ``xyz`` (see ``experiments/learning_task.py``), so ``xyz`` is the default.
 
 * ``PPO`` on the task term alone: the env's reward replaced by :func:`task_reward_fn` through
   ``imitation``'s ``RewardVecEnvWrapper``.
@@ -28,7 +28,7 @@ from watchdemo.policies import layout
 TASK_AXES = {"xy": 2, "xyz": 3}
 
 
-def task_term(next_obs: np.ndarray | th.Tensor, weight: float, axes: str = "xy") -> np.ndarray | th.Tensor:
+def task_term(next_obs: np.ndarray | th.Tensor, weight: float, axes: str = "xyz") -> np.ndarray | th.Tensor:
     """``-weight`` times the cube's distance (m) to the goal along ``axes``, per row of flattened observations."""
     count = TASK_AXES[axes]
     difference = next_obs[:, layout.ACHIEVED][:, :count] - next_obs[:, layout.DESIRED][:, :count]
@@ -37,7 +37,7 @@ def task_term(next_obs: np.ndarray | th.Tensor, weight: float, axes: str = "xy")
     return -weight * np.linalg.norm(difference, axis=1)
 
 
-def task_reward_fn(weight: float, axes: str = "xy"):
+def task_reward_fn(weight: float, axes: str = "xyz"):
     """A ``RewardFn`` (obs, acts, next_obs, dones) -> rewards giving the task term alone."""
 
     def reward(obs: np.ndarray, acts: np.ndarray, next_obs: np.ndarray, dones: np.ndarray) -> np.ndarray:
@@ -49,7 +49,7 @@ def task_reward_fn(weight: float, axes: str = "xy"):
 class TaskTermReward(reward_nets.ForwardWrapper):
     """A reward net's output plus the task term of the next observation."""
 
-    def __init__(self, base: reward_nets.RewardNet, weight: float, axes: str = "xy") -> None:
+    def __init__(self, base: reward_nets.RewardNet, weight: float, axes: str = "xyz") -> None:
         super().__init__(base)
         self.weight = weight
         self.axes = axes
@@ -66,7 +66,7 @@ class TaskTermGAIL(GAIL):
     """
 
     def __init__(
-        self, *, reward_net: reward_nets.RewardNet, task_weight: float, task_axes: str = "xy", **kwargs
+        self, *, reward_net: reward_nets.RewardNet, task_weight: float, task_axes: str = "xyz", **kwargs
     ) -> None:
         processed = RewardNetFromDiscriminatorLogit(reward_net)
         self._generator_reward = TaskTermReward(processed, task_weight, task_axes) if task_weight else processed

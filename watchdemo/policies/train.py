@@ -242,7 +242,7 @@ def train(
         policy_env = normalizer
     model.set_env(policy_env)
 
-    if not done and (config.algo == "bc" or config.warm_start_epochs):
+    if not done and (config.algo == "bc" or (config.algo == "gail" and config.warm_start_epochs)):
         epochs = config.bc_epochs if config.algo == "bc" else config.warm_start_epochs
         behaviour_clone(model, trajectories, epochs, normalizer, rng, logger)
 
