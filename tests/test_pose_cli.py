@@ -11,7 +11,7 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from watchdemo.cli import main
 from watchdemo.demos import protocol
 from watchdemo.demos import session_io as sio
-from watchdemo.pose.run import TOPIC_ARM, TOPIC_SAMPLES, TOPIC_SCENE, TOPIC_TF
+from watchdemo.pose.run import SCENE_RATE_HZ, TOPIC_ARM, TOPIC_SAMPLES, TOPIC_SCENE, TOPIC_TF
 from watchdemo.pose.virtual_session import PHASES, make_session
 
 torch.set_num_threads(1)
@@ -53,7 +53,9 @@ def test_run_adds_pose_channels_that_match_the_truth(recorded, tmp_path, capsys)
     samples = json.loads(_messages(out, TOPIC_SAMPLES)[0].data)
     assert np.array(samples["wrist"]).shape == (20, 3)
     scenes = _messages(out, TOPIC_SCENE)
-    assert len(scenes) == len(session.fields) and scenes[0].schema.name == "foxglove.SceneUpdate"
+    seconds = session.send_time_s[-1] - session.send_time_s[0]
+    assert 0.6 * SCENE_RATE_HZ * seconds < len(scenes) <= SCENE_RATE_HZ * seconds + 1
+    assert scenes[0].schema.name == "foxglove.SceneUpdate"
     entity = SceneUpdate.FromString(scenes[0].data).entities[0]
     assert entity.frame_id == "body" and len(entity.lines[0].points) == 3
     transform = FrameTransform.FromString(_messages(out, TOPIC_TF)[0].data)

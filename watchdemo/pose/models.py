@@ -124,10 +124,12 @@ class PoseModel(nn.Module):
         return output, state
 
     def head(self, features: torch.Tensor, masks: list[torch.Tensor] | None = None) -> torch.Tensor:
-        """Standardised target values from trunk features.
+        """Standardised target values from trunk features ``(..., width)``.
 
-        Without ``masks`` dropout follows the module's train/eval mode; with them (from
-        :meth:`dropout_masks`) each hidden layer's output is multiplied by its mask instead.
+        Without ``masks`` dropout follows the module's train/eval mode. With them (from
+        :meth:`dropout_masks`, ``(S, 1, width)`` each) each hidden layer's output is multiplied by
+        its mask, giving ``(S, ..., size)``: the first layer, which comes before any dropout, is
+        computed once for all ``S`` networks.
         """
         x = features
         for index, layer in enumerate(self.hidden):
@@ -173,7 +175,7 @@ class PoseModel(nn.Module):
         if mc_samples <= 0:
             return self.unstandardize(self.head(features))[None]
         masks = masks if masks is not None else self.dropout_masks(mc_samples)
-        return self.unstandardize(self.head(features[None], masks))
+        return self.unstandardize(self.head(features, masks))
 
     def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
         """Write config, weights, statistics and ``metadata`` (plain JSON-able values)."""

@@ -6,8 +6,9 @@ Channels written (one message per IMU datagram, at the datagram's receive time):
   ``elbow_std`` (per-axis spread), ``multimodal``, and ``wrist_world``, ``elbow_world`` placed in the
   env world frame by the session's placement.
 - ``/pose/samples`` (with ``samples=True``): JSON, the MC samples ``wrist`` and ``elbow``, ``(S, 3)``.
-- ``/pose/scene``: ``foxglove.SceneUpdate`` of the arm, and ``/pose/tf``: ``foxglove.FrameTransform``
-  placing the body frame in the world (once, at the first datagram).
+- ``/pose/scene``: ``foxglove.SceneUpdate`` of the arm at up to :data:`SCENE_RATE_HZ` (a viewer
+  needs no more, and it keeps runs fast), and ``/pose/tf``: ``foxglove.FrameTransform`` placing the
+  body frame in the world (once, at the first datagram).
 
 The session metadata gains a ``pose`` record: model, calibration used, arm lengths and MC samples.
 Running again replaces the ``/pose`` channels of an earlier run.
@@ -33,6 +34,8 @@ TOPIC_ARM = "/pose/arm"
 TOPIC_SAMPLES = "/pose/samples"
 TOPIC_SCENE = "/pose/scene"
 TOPIC_TF = "/pose/tf"
+#: Most SceneUpdates per second of session time.
+SCENE_RATE_HZ = 30.0
 #: Arm lengths used when neither the command nor the session's metadata gives them (adult means).
 DEFAULT_UPPER_ARM_M = 0.305
 DEFAULT_LOWER_ARM_M = 0.255
@@ -142,28 +145,35 @@ def run_pose(
 def _write_pose(writer: SessionWriter, session, result, progress: bool) -> None:
     placement = session.placement
     times = session.receive_time_ns
-    wrist_world = placement.body_to_world(result.wrist_mean)
-    elbow_world = placement.body_to_world(result.elbow_mean)
+    columns = {
+        "wrist": result.wrist_mean,
+        "elbow": result.elbow_mean,
+        "wrist_std": result.wrist_std,
+        "elbow_std": result.elbow_std,
+        "wrist_world": placement.body_to_world(result.wrist_mean),
+        "elbow_world": placement.body_to_world(result.elbow_mean),
+    }
+    rows = {name: _rounded(values) for name, values in columns.items()}
+    multimodal = result.multimodal.tolist()
+    samples = None
+    if result.wrist_samples is not None:
+        samples = {"wrist": _rounded(result.wrist_samples), "elbow": _rounded(result.elbow_samples)}
     writer.write_protobuf(TOPIC_TF, int(times[0]), body_transform(int(times[0]), placement))
+    next_scene_ns = int(times[0])
     for i in tqdm(range(len(times)), desc="write /pose", disable=not progress, unit="msg"):
         t = int(times[i])
-        arm = {
-            "wrist": _rounded(result.wrist_mean[i]),
-            "elbow": _rounded(result.elbow_mean[i]),
-            "wrist_std": _rounded(result.wrist_std[i]),
-            "elbow_std": _rounded(result.elbow_std[i]),
-            "wrist_world": _rounded(wrist_world[i]),
-            "elbow_world": _rounded(elbow_world[i]),
-            "multimodal": bool(result.multimodal[i]),
-        }
+        arm = {name: values[i] for name, values in rows.items()}
+        arm["multimodal"] = multimodal[i]
         writer.write_json(TOPIC_ARM, ARM_SCHEMA["title"], ARM_SCHEMA, t, arm)
-        if result.wrist_samples is not None:
-            draws = {"wrist": _rounded(result.wrist_samples[i]), "elbow": _rounded(result.elbow_samples[i])}
+        if samples is not None:
+            draws = {"wrist": samples["wrist"][i], "elbow": samples["elbow"][i]}
             writer.write_json(TOPIC_SAMPLES, SAMPLES_SCHEMA["title"], SAMPLES_SCHEMA, t, draws)
-        scene = arm_scene(
-            t, result.elbow_mean[i], result.wrist_mean[i], result.elbow_std[i], result.wrist_std[i], bool(result.multimodal[i])
-        )
-        writer.write_protobuf(TOPIC_SCENE, t, scene)
+        if t >= next_scene_ns:
+            scene = arm_scene(
+                t, result.elbow_mean[i], result.wrist_mean[i], result.elbow_std[i], result.wrist_std[i], multimodal[i]
+            )
+            writer.write_protobuf(TOPIC_SCENE, t, scene)
+            next_scene_ns = t + int(1e9 / SCENE_RATE_HZ)
 
 
 def _rounded(values: np.ndarray) -> list:
