@@ -387,24 +387,34 @@ def natural_swivel(wrist: np.ndarray, reach: float, rng: np.random.Generator) ->
 def natural_twist(wrist: np.ndarray, reach: float, rng: np.random.Generator) -> float:
     """A natural forearm twist for a hand position: palm down low in front, turning as it rises."""
     x, y, z = np.asarray(wrist) / reach
-    twist = np.radians(20.0 - 45.0 * z - 20.0 * y) + rng.normal(0.0, np.radians(40.0))
+    twist = np.radians(10.0 - 45.0 * z - 20.0 * y) + rng.normal(0.0, np.radians(45.0))
     return float(np.clip(twist, *JOINT_LIMITS[4]))
 
 
-def random_wrist_target(subject: Subject, rng: np.random.Generator) -> np.ndarray:
-    """A hand position anywhere in the arm's reachable space, outside the torso and head.
+#: Share of natural moves that go to the hand's everyday working space (in front of the body, below
+#: the shoulder); the rest go anywhere the arm can reach.
+FUNCTIONAL_SHARE = 0.7
 
-    Directions cover everything from across the chest to out to the left and from hanging down to
-    overhead; distances are uniform in volume between a bent and a stretched arm.
+
+def random_wrist_target(subject: Subject, rng: np.random.Generator, functional: bool) -> np.ndarray:
+    """A hand position in the arm's reachable space, outside the torso and head.
+
+    ``functional`` targets lie where hands spend most of their time, in front of the body between
+    waist and chest height; the others cover everything from across the chest to out to the left and
+    from hanging down to overhead, uniform in volume between a bent and a stretched arm (with more
+    weight below the shoulder than above).
     """
     reach = subject.reach_m
+    low, high = np.sin(np.radians(-88)), np.sin(np.radians(80))
     while True:
-        azimuth = rng.uniform(np.radians(-80), np.radians(150))
-        # Uniform over the sphere would put half the reaches above the shoulder; hands spend
-        # most of their time lower, so the height is drawn with more weight below.
-        low, high = np.sin(np.radians(-88)), np.sin(np.radians(80))
-        elevation = np.arcsin(low + (high - low) * rng.beta(1.2, 3.0))
-        distance = reach * rng.uniform(0.45**3, 0.97**3) ** (1 / 3)
+        if functional:
+            azimuth = np.radians(np.clip(rng.normal(15.0, 30.0), -80.0, 150.0))
+            elevation = np.radians(np.clip(rng.normal(-40.0, 22.0), -88.0, 80.0))
+            distance = reach * rng.uniform(0.55, 0.95)
+        else:
+            azimuth = rng.uniform(np.radians(-80), np.radians(150))
+            elevation = np.arcsin(low + (high - low) * rng.beta(1.2, 3.0))
+            distance = reach * rng.uniform(0.45**3, 0.97**3) ** (1 / 3)
         target = distance * np.array(
             [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
         )
@@ -427,8 +437,13 @@ def _inside_body(point: np.ndarray) -> bool:
     return in_torso or in_head
 
 
-def add_random_motion(builder: MotionBuilder, rng: np.random.Generator, seconds: float) -> None:
+def add_random_motion(
+    builder: MotionBuilder, rng: np.random.Generator, seconds: float, functional_share: float = FUNCTIONAL_SHARE
+) -> None:
     """Natural random arm motion for ``seconds``: the hand goes anywhere it can reach.
+
+    A share ``functional_share`` of the moves goes to the everyday working space in front of the
+    body (see :func:`random_wrist_target`); 0 spreads the hand over the whole reachable space.
 
     Each move carries the hand to a new place in the reachable space on a slightly curved path with
     a minimum-jerk speed profile (how people move their hands), the elbow and forearm taking the
@@ -441,7 +456,7 @@ def add_random_motion(builder: MotionBuilder, rng: np.random.Generator, seconds:
         if rng.random() < 0.1:  # turn the forearm and swing the elbow with the hand kept in place
             target, duration = here, rng.uniform(0.25, 0.6) / subject.speed
         else:
-            target = random_wrist_target(subject, rng)
+            target = random_wrist_target(subject, rng, functional=rng.random() < functional_share)
             if _passes_shoulder(here, target, 0.45 * subject.reach_m):
                 continue
             distance = np.linalg.norm(target - here)

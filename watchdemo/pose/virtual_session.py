@@ -19,6 +19,7 @@ from watchdemo.demos.placement import DEFAULT_PLACEMENT, Placement
 from watchdemo.pose.rotations import matrix_to_quat
 from watchdemo.pose.sensors import simulate_watch
 from watchdemo.pose.virtual_human import (
+    FUNCTIONAL_SHARE,
     RELAXED,
     MotionBuilder,
     Phase,
@@ -94,6 +95,7 @@ def make_session(
     send_calibration: bool = True,
     start_clock: datetime.datetime | None = None,
     subject: Subject | None = None,
+    functional_share: float = FUNCTIONAL_SHARE,
 ) -> VirtualSession:
     """Simulate one session.
 
@@ -108,6 +110,8 @@ def make_session(
         send_calibration: whether the datagrams carry the calibration (fields 23..27) after it.
         start_clock: the watch's wall-clock time at the first datagram (default: now).
         subject: a specific subject instead of a random one.
+        functional_share: ``task="random"``: the share of moves to the everyday working space in
+            front of the body; 0 spreads the hand uniformly over the reachable space (a harder test).
     """
     rng = np.random.default_rng(seed)
     subject = subject or sample_subject(rng)
@@ -116,7 +120,7 @@ def make_session(
         add_calibration(builder, rng)
     events_body: list[tuple[int, int, str]] = []
     if task == "random":
-        add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds))
+        add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds), functional_share)
         goals = np.zeros((0, 3))
     elif task == "shelf":
         goals = _shelf_goals(goals_world)
