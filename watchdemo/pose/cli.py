@@ -132,7 +132,6 @@ def _train(args: argparse.Namespace) -> int:
         raise UserError(f"--out {args.out} is a directory; give a file name such as model.pt")
     if not args.out.parent.is_dir():
         raise UserError(f"cannot write {args.out}: directory {args.out.parent} does not exist")
-    train, val = _training_data(args)
     if args.arch == "ff":
         if args.stateful:
             raise UserError("--stateful needs --arch lstm: the feed-forward network sees one datagram at a time")
@@ -142,11 +141,15 @@ def _train(args: argparse.Namespace) -> int:
             target=args.target, window=args.window, stateful=args.stateful, lstm_hidden=args.hidden
         )
     model_config = dataclasses.replace(model_config, with_arm_lengths=not args.no_arm_lengths)
+    train, val = _training_data(args)
     training = TrainingConfig(
         learning_rate=args.lr, batch_size=args.batch_size, max_epochs=args.epochs, patience=args.patience,
         rows_per_epoch=args.rows_per_epoch, max_minutes=args.minutes, seed=args.seed,
     )
-    result = train_pose_model(model_config, train, val, training)
+    try:
+        result = train_pose_model(model_config, train, val, training)
+    except ValueError as error:  # e.g. recordings shorter than a stateful training chunk
+        raise UserError(f"cannot train on these data: {error}") from None
     metadata = {"name": args.out.stem, "data": args.data, "train_rows": len(train), "best_epoch": result.best_epoch}
     result.model.save(args.out, metadata)
     best = result.history[result.best_epoch]
