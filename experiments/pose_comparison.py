@@ -6,7 +6,7 @@ Every model is trained on the same virtual training subjects with the same time 
 early stopping on the same validation subjects, then evaluated (MC dropout, 30 samples) on the
 same held-out subjects doing natural motion. The feed-forward network is the paper's (five SELU
 layers of 128, one datagram); the LSTM is the windowed one (windows of 8 datagrams with their
-time deltas); the stateful LSTM that ships as the default is added as a last row. Writes
+time deltas, the default model's architecture); the stateful LSTM variant is added as a last row. Writes
 ``experiments/results/pose_comparison.{json,md,png}``: mean, median and RMSE of the combined
 error, and wrist and elbow separately. Whatever ranking comes out is reported as it is.
 """
@@ -99,7 +99,7 @@ def figure(rows: dict, path: Path) -> None:
     for ax in axes:
         ax.set_xticks(x, names, rotation=45, ha="right")
         ax.set_ylabel("error [cm]")
-        ax.legend()
+        ax.legend(loc="lower right")
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
