@@ -24,8 +24,8 @@ from watchdemo.errors import UserError
 
 #: How much faster than real time the virtual watch plays the session.
 SPEED = 4.0
-#: GAIL's budget: about 4 minutes at the ~1000 steps/s of a shared 2-core machine.
-GAIL_TIMESTEPS = 200_000
+#: GAIL's budget: about 6 minutes at the 1000-1100 steps/s of a shared 2-core machine.
+GAIL_TIMESTEPS = 400_000
 #: The goal set both policies are evaluated on.
 EVAL_GOALS = "uniform:50"
 #: Figures of each policy's summary that the JSON report carries.
