@@ -107,7 +107,7 @@ def sample_subject(rng: np.random.Generator) -> Subject:
         rotvec_confidence=float(rng.choice([0.0, -1.0, rng.uniform(0.1, 0.6)])),
         pressure_hpa=rng.uniform(975.0, 1035.0),
         pressure_noise_hpa=rng.uniform(0.005, 0.02),
-        pressure_drift_hpa_per_sqrt_s=rng.uniform(0.001, 0.004),
+        pressure_drift_hpa_per_sqrt_s=rng.uniform(0.002, 0.006),  # real recordings: rel. std 0.07 hPa
         dt_min_s=rng.uniform(0.0035, 0.0045),
         dt_mean_extra_s=rng.uniform(0.0075, 0.010),  # 69-91 Hz; the authors' data: 84 Hz
     )
