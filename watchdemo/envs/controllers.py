@@ -54,23 +54,32 @@ def lift_and_reach_plan(start: np.ndarray, goal: np.ndarray) -> np.ndarray:
 class WaypointController:
     """Fly the tool through a plan's waypoints at up to full speed, then release.
 
-    The plan is made from the first observation of each episode (elapsed fraction 0). The
-    controller lets go once the tool is within ``tolerance`` of the last waypoint, or, failing
-    that, once ``release_fraction`` of the episode has passed, so the cube has time to settle.
+    The plan is made from the first observation of each episode (elapsed fraction 0). The tool
+    passes an intermediate waypoint once within ``pass_tolerance`` of it (so noisy execution does
+    not stall there), and the controller lets go once the tool is within ``tolerance`` of the last
+    waypoint, or, failing that, once ``release_fraction`` of the episode has passed, so the cube has
+    time to settle.
 
     Args:
         plan: turns (start, goal) into waypoints.
         step_length: the env's tool travel per step at full speed (``env.unwrapped.step_length``).
-        tolerance: distance (m) at which a waypoint counts as reached.
+        tolerance: distance (m) at which the last waypoint (the release point) counts as reached.
+        pass_tolerance: distance (m) at which an intermediate waypoint counts as passed.
         release_fraction: elapsed fraction of the episode at which the cube is let go regardless.
     """
 
     def __init__(
-        self, plan: Plan, step_length: float, tolerance: float = 0.002, release_fraction: float = 0.8
+        self,
+        plan: Plan,
+        step_length: float,
+        tolerance: float = 0.002,
+        pass_tolerance: float = 0.01,
+        release_fraction: float = 0.8,
     ) -> None:
         self.plan = plan
         self.step_length = step_length
         self.tolerance = tolerance
+        self.pass_tolerance = pass_tolerance
         self.release_fraction = release_fraction
         self._waypoints = np.zeros((0, 3))
         self._next = 0
@@ -82,7 +91,9 @@ class WaypointController:
         if elapsed == 0.0:
             self._waypoints = self.plan(tool, np.asarray(obs["desired_goal"], dtype=float))
             self._next = 0
-        while self._next < len(self._waypoints) and np.linalg.norm(self._waypoints[self._next] - tool) < self.tolerance:
+        while self._next < len(self._waypoints) and np.linalg.norm(self._waypoints[self._next] - tool) < (
+            self.tolerance if self._next == len(self._waypoints) - 1 else self.pass_tolerance
+        ):
             self._next += 1
         if self._next == len(self._waypoints) or elapsed >= self.release_fraction:
             return action_towards(tool, tool, self.step_length, release=True)

@@ -53,8 +53,11 @@ SUCCESS_HEIGHT = 0.01
 REST_SPEED = 0.05
 #: Contacts are checked this many times per control step, so brief touches are not missed.
 CONTACT_CHECKS = 4
-#: Action noise (std, in action units) and start jitter (m, per axis) of the perturbed setting.
-PERTURB_ACTION_NOISE = 0.3
+#: Action noise (std, in action units: 0.1 is 5 mm of tool travel per step) and start jitter (m,
+#: per axis) of the perturbed setting. The noise is sized so that the closed-loop scripted expert
+#: still places about nine cubes in ten (``experiments/bench_env.py``): any larger and the task's
+#: centimetre clearances defeat every controller, and robustness can no longer be compared.
+PERTURB_ACTION_NOISE = 0.1
 PERTURB_START_JITTER = 0.05
 
 

@@ -116,7 +116,7 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--policy", required=True, type=Path, help="run folder from 'watchdemo train'")
     parser.add_argument("--goals", default="uniform:50", help="demo, between or uniform:N (default uniform:50)")
     parser.add_argument("--perturb", action="store_true",
-                        help="add action noise (std 0.3 of full speed) and start jitter (up to 5 cm per axis)")
+                        help="add action noise (std 0.1 of full speed, 5 mm per step) and start jitter (up to 5 cm per axis)")
     parser.add_argument("--seed", type=int, default=0, help="reset seed of the first goal's episode (default 0)")
     parser.add_argument("--goal-seed", type=int, default=0, help="seed of the uniform:N draw (default 0)")
     parser.add_argument("--plots", type=Path, help="folder for paths.png (demos red, policy green) and errors.png")
