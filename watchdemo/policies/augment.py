@@ -77,8 +77,29 @@ def relabel(trajectories: list, mode: str) -> list:
     if "hindsight" in mode:
         trajectories = hindsight(trajectories)
     if "shift" in mode:
-        trajectories = list(trajectories) + shifted_copies(trajectories)
+        trajectories = successful(trajectories) + shifted_copies(trajectories)
     return list(trajectories)
+
+
+def successful(trajectories: list) -> list:
+    """The demos that, replayed in the env, place the cube without striking the shelf.
+
+    A demo whose replay strikes a board (a human path carried a few millimetres too low) teaches
+    the discriminator that grazing the board is expert-like; the shifted copies are filtered the
+    same way. If none succeeds, all are kept (there is nothing else to learn from).
+    """
+    from watchdemo.envs import make_env
+    from watchdemo.envs.controllers import follow_path
+
+    env = make_env(flatten=True)
+    kept = []
+    for trajectory in trajectories:
+        goal = np.asarray(trajectory.obs[0, layout.DESIRED], dtype=float)
+        episode = follow_path(env, release_path(trajectory), goal=goal)
+        if episode.infos[-1]["is_success"]:
+            kept.append(trajectory)
+    env.close()
+    return kept or list(trajectories)
 
 
 #: The relabelling modes :func:`relabel` knows.

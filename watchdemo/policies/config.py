@@ -30,6 +30,11 @@ class TrainConfig:
             generator's reward every step (0 = plain GAIL); PPO's whole reward.
         task_axes: the distance of the task term: ``xyz`` or ``xy`` (horizontal only: the board
             sets the height).
+        task_clearance: height (m) above the goal that the task term pulls the cube to while it
+            is still held (the carry point; 0 = the goal itself). Once let go, the goal.
+        collision_penalty: subtracted from the generator's (or PPO's) reward on the step the arm
+            or the cube first strikes the shelf (0 = none).
+        success_bonus: added on the last step of a successful episode (0 = none).
         warm_start_epochs: behaviour-cloning epochs on the demos before GAIL (0 = none); it is what
             teaches the generator to let go at all (without it, early random releases drop the cube
             and PPO learns never to release).
@@ -59,6 +64,9 @@ class TrainConfig:
     seed: int = 0
     task_weight: float = 3.0
     task_axes: str = "xyz"
+    task_clearance: float = 0.0
+    collision_penalty: float = 0.0
+    success_bonus: float = 0.0
     warm_start_epochs: int = 50
     relabel: str = "shift"
     normalize: bool = True

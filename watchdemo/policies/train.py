@@ -33,7 +33,7 @@ from watchdemo.policies import runs
 from watchdemo.policies.augment import relabel
 from watchdemo.policies.config import TrainConfig, save_json
 from watchdemo.policies.demos import Demonstrations
-from watchdemo.policies.rewards import TaskTermGAIL, task_reward_fn
+from watchdemo.policies.rewards import OutcomeTerms, TaskTermGAIL, task_reward_fn
 
 
 def make_venv(config: TrainConfig) -> VecEnv:
@@ -226,6 +226,7 @@ def train(
             reward_net=reward_net,
             task_weight=config.task_weight,
             task_axes=config.task_axes,
+            task_clearance=config.task_clearance,
             n_disc_updates_per_round=config.disc_updates,
             disc_opt_kwargs={"lr": config.disc_learning_rate},
             custom_logger=logger,
@@ -233,9 +234,11 @@ def train(
         )
         policy_env: VecEnv = gail.venv_train
     elif config.algo == "ppo":
-        policy_env = RewardVecEnvWrapper(venv, reward_fn=task_reward_fn(config.task_weight, config.task_axes))
+        policy_env = RewardVecEnvWrapper(venv, reward_fn=task_reward_fn(config.task_weight, config.task_axes, config.task_clearance))
     else:
         policy_env = venv
+    if config.algo in ("gail", "ppo") and (config.collision_penalty or config.success_bonus):
+        policy_env = OutcomeTerms(policy_env, config.collision_penalty, config.success_bonus)
     normalizer = None
     if config.normalize:
         normalizer = normalizer_for(policy_env, trajectories, checkpoint / runs.NORMALIZER if done else None)
