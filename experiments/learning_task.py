@@ -47,6 +47,7 @@ VARIANTS = {
     "gail-carry": {"task_clearance": 0.008},
     "gail-outcome": {"collision_penalty": 10.0, "success_bonus": 10.0},
     "gail-carry-outcome": {"task_clearance": 0.008, "collision_penalty": 10.0, "success_bonus": 10.0},
+    "gail-carry-outcome-lift": {"task_clearance": 0.008, "collision_penalty": 10.0, "success_bonus": 10.0, "demo_lift": 0.008},
     "bc": {"algo": "bc"},
     "bc-no-relabel": {"algo": "bc", "relabel": "none"},
     "ppo-task-term": {"algo": "ppo"},

@@ -52,8 +52,13 @@ def release_path(trajectory) -> np.ndarray:
     return np.asarray(trajectory.obs[:end, layout.TOOL], dtype=float)
 
 
-def shifted_copies(trajectories: list, shifts=DEFAULT_SHIFTS) -> list:
-    """Replayed copies of each demo bent towards its goal + (dx, dy, 0), successful ones only."""
+def shifted_copies(trajectories: list, shifts=DEFAULT_SHIFTS, lift: float = 0.0) -> list:
+    """Replayed copies of each demo bent towards its goal + (dx, dy, 0), successful ones only.
+
+    With ``lift`` (m), each copy's path is also raised by up to ``lift`` (growing along it, like
+    the shift), and a copy of each demo with no shift but that lift is added: the cube is carried
+    in higher above the board and dropped that far onto its goal (the goal stays on the board).
+    """
     from watchdemo.envs import make_env
     from watchdemo.envs.controllers import follow_path
 
@@ -61,23 +66,26 @@ def shifted_copies(trajectories: list, shifts=DEFAULT_SHIFTS) -> list:
     copies = []
     for trajectory in trajectories:
         path, goal = release_path(trajectory), np.asarray(trajectory.obs[0, layout.DESIRED], dtype=float)
-        for dx, dy in shifts:
+        for dx, dy in (*shifts, *(((0.0, 0.0),) if lift else ())):
             shift = np.array([dx, dy, 0.0])
-            episode = follow_path(env, bend_path(path, shift), goal=goal + shift)
+            episode = follow_path(env, bend_path(path, shift + [0.0, 0.0, lift]), goal=goal + shift)
             if episode.infos[-1]["is_success"]:
                 copies.append(to_imitation(episode))
     env.close()
     return copies
 
 
-def relabel(trajectories: list, mode: str) -> list:
-    """Apply relabelling ``mode`` (``none``, ``hindsight``, ``shift`` or ``hindsight+shift``)."""
+def relabel(trajectories: list, mode: str, lift: float = 0.0) -> list:
+    """Apply relabelling ``mode`` (``none``, ``hindsight``, ``shift`` or ``hindsight+shift``).
+
+    ``lift`` raises the shifted copies' paths (see :func:`shifted_copies`).
+    """
     if mode not in RELABEL_MODES:
         raise ValueError(f"relabel mode must be one of {RELABEL_MODES}, not {mode!r}")
     if "hindsight" in mode:
         trajectories = hindsight(trajectories)
     if "shift" in mode:
-        trajectories = successful(trajectories) + shifted_copies(trajectories)
+        trajectories = successful(trajectories) + shifted_copies(trajectories, lift=lift)
     return list(trajectories)
 
 

@@ -40,6 +40,9 @@ class TrainConfig:
             and PPO learns never to release).
         relabel: goal relabelling of the demos: ``none``, ``hindsight`` (goal = where the cube came
             to rest), ``shift`` (replayed copies bent towards shifted goals) or ``hindsight+shift``.
+        demo_lift: with ``shift`` relabelling, the shifted copies' paths are raised by up to this
+            much (m) at the release point, and a lifted unshifted copy of each demo is added: demos
+            that carry the cube in well clear of the board (0 = as demonstrated).
         normalize: standardise the policy's observations (SB3 ``VecNormalize``, statistics first
             taken from the demos, then updated during RL) and the discriminator's inputs.
         bc_epochs: epochs of ``--algo bc`` training.
@@ -69,6 +72,7 @@ class TrainConfig:
     success_bonus: float = 0.0
     warm_start_epochs: int = 50
     relabel: str = "shift"
+    demo_lift: float = 0.0
     normalize: bool = True
     bc_epochs: int = 100
     n_envs: int = 8

@@ -195,7 +195,7 @@ def train(
         return summary
     th.set_num_threads(1)  # small MLPs: one thread is fastest, and the machine is shared
     rng = np.random.default_rng(config.seed)
-    trajectories = relabel(demos.trajectories, config.relabel) if demos is not None else []
+    trajectories = relabel(demos.trajectories, config.relabel, config.demo_lift) if demos is not None else []
     summary["demos_used"] = len(trajectories)
     logger = imitation_logger.configure(str(out / runs.TENSORBOARD), ["tensorboard", "csv"])
 
