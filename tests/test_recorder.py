@@ -277,6 +277,21 @@ def test_status_line_names_rate_counts_reasons_and_calibration():
     assert "clock backwards 4" in make_status(1.0, clock_backwards=4).line()
 
 
+def _read_all(controller: int) -> str:
+    """Everything written to a pseudo-terminal whose other end is closed (a read may return part)."""
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(controller, 10000)
+        except OSError:  # EIO once the terminal side is closed and drained
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(controller)
+    return b"".join(chunks).decode()
+
+
 def test_status_printer_updates_in_place_on_a_terminal_and_prints_lines_otherwise():
     plain = io.StringIO()
     printer = StatusPrinter(plain, every_s=5.0)
@@ -290,8 +305,7 @@ def test_status_printer_updates_in_place_on_a_terminal_and_prints_lines_otherwis
         for t in (0.5, 1.0, 1.5):
             printer(make_status(t))
         printer.finish()
-    written = os.read(controller, 10000).decode()
-    os.close(controller)
+    written = _read_all(controller)
     assert written.count("\r") >= 3 and written.rstrip("\r\n").count("\n") == 0
 
 
