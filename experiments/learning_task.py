@@ -3,7 +3,7 @@
 Every variant is trained on the same six demonstrations (default: the virtual human's true wrist
 paths, ``--demos virtual``; give a ``watchdemo demos build`` folder to use the watch pipeline's),
 then evaluated on ``between`` (the paper's green goals) and ``uniform:50`` (50 unseen goals), each
-clean and perturbed (action noise 0.3, start jitter 5 cm). The table gives the mean and the
+clean and perturbed (action noise 0.1, start jitter 5 cm). The table gives the mean and the
 standard deviation over seeds of success rate, median placement error, collision rate and DTW
 distance to the virtual human's paths.
 
@@ -40,14 +40,17 @@ VARIANTS = {
     "gail-no-task-term": {"task_weight": 0.0},
     "gail-task-xy": {"task_axes": "xy"},
     "gail-no-relabel": {"relabel": "none"},
-    "gail-plain": {"task_weight": 0.0, "relabel": "none", "normalize": False, "warm_start_epochs": 0},
+    "gail-plain": {
+        "task_weight": 0.0, "relabel": "none", "normalize": False, "warm_start_epochs": 0,
+        "task_clearance": 0.0, "collision_penalty": 0.0, "success_bonus": 0.0,
+    },
     "gail+hindsight": {"relabel": "hindsight+shift"},
     "gail-no-normalize": {"normalize": False},
     "gail-no-warm-start": {"warm_start_epochs": 0},
-    "gail-carry": {"task_clearance": 0.008},
-    "gail-outcome": {"collision_penalty": 10.0, "success_bonus": 10.0},
-    "gail-carry-outcome": {"task_clearance": 0.008, "collision_penalty": 10.0, "success_bonus": 10.0},
-    "gail-carry-outcome-lift": {"task_clearance": 0.008, "collision_penalty": 10.0, "success_bonus": 10.0, "demo_lift": 0.008},
+    "gail-no-carry": {"task_clearance": 0.0},
+    "gail-no-outcome": {"collision_penalty": 0.0, "success_bonus": 0.0},
+    "gail-previous-defaults": {"task_clearance": 0.0, "collision_penalty": 0.0, "success_bonus": 0.0},
+    "gail+lift": {"demo_lift": 0.008},
     "bc": {"algo": "bc"},
     "bc-no-relabel": {"algo": "bc", "relabel": "none"},
     "ppo-task-term": {"algo": "ppo"},

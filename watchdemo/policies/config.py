@@ -67,9 +67,9 @@ class TrainConfig:
     seed: int = 0
     task_weight: float = 3.0
     task_axes: str = "xyz"
-    task_clearance: float = 0.0
-    collision_penalty: float = 0.0
-    success_bonus: float = 0.0
+    task_clearance: float = 0.008
+    collision_penalty: float = 10.0
+    success_bonus: float = 10.0
     warm_start_epochs: int = 50
     relabel: str = "shift"
     demo_lift: float = 0.0
