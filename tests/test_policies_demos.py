@@ -46,3 +46,17 @@ def test_shifted_copies_place_the_cube_at_their_shifted_goals_from_the_same_star
         np.testing.assert_allclose(copy.obs[0, layout.TOOL], demo.obs[0, layout.TOOL], atol=1e-3)
         assert np.linalg.norm(copy.obs[-1, layout.ACHIEVED] - copy.obs[-1, layout.DESIRED]) < 0.02
         assert len(release_path(copy)) > 5
+
+
+def test_successful_keeps_only_demos_whose_replay_places_the_cube_cleanly():
+    from watchdemo.policies.augment import successful
+
+    demos = load_demonstrations("scripted").trajectories
+    assert len(successful(demos)) == len(demos)
+    low = demos[0]
+    sunk = np.array(low.obs, copy=True)
+    sunk[:, layout.TOOL] -= [0.0, 0.0, 0.03]  # carried 3 cm lower: the cube runs into the board's edge
+    from imitation.data.types import Trajectory
+
+    kept = successful([Trajectory(obs=sunk, acts=low.acts, infos=None, terminal=True), *demos[1:]])
+    assert len(kept) == len(demos) - 1

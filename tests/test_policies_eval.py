@@ -89,3 +89,59 @@ def test_the_task_term_is_minus_weight_times_distance_and_xy_ignores_height():
     np.testing.assert_allclose(task_term(obs, 3.0, "xyz"), [-0.15, 0.0], atol=1e-6)
     np.testing.assert_allclose(task_term(obs, 3.0, "xy"), [-0.09, 0.0], atol=1e-6)
     np.testing.assert_allclose(task_term(th.as_tensor(obs), 3.0, "xy").numpy(), [-0.09, 0.0], atol=1e-6)
+
+
+def test_the_task_term_aims_the_held_cube_at_the_carry_point_and_the_released_one_at_the_goal():
+    import torch as th
+
+    from watchdemo.policies import layout
+    from watchdemo.policies.rewards import task_term
+
+    obs = np.zeros((2, layout.SIZE), dtype=np.float32)
+    obs[:, layout.DESIRED] = [0.47, 0.0, 0.17]
+    obs[:, layout.ACHIEVED] = [0.47, 0.0, 0.18]  # 1 cm above the goal
+    obs[1, layout.RELEASED] = 1.0
+    np.testing.assert_allclose(task_term(obs, 3.0, "xyz", clearance=0.01), [0.0, -0.03], atol=1e-6)
+    np.testing.assert_allclose(task_term(th.as_tensor(obs), 3.0, "xyz", 0.01).numpy(), [0.0, -0.03], atol=1e-6)
+
+
+def test_outcome_terms_penalise_the_first_collision_once_and_reward_success_at_the_end():
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from watchdemo.policies.rewards import OutcomeTerms
+
+    class Scripted(VecEnv):
+        def __init__(self, steps):
+            box = gym.spaces.Box(-1.0, 1.0, (1,))
+            super().__init__(2, box, box)
+            self.steps = iter(steps)
+
+        def reset(self):
+            return np.zeros((2, 1))
+
+        def step_async(self, actions):
+            pass
+
+        def step_wait(self):
+            dones, infos = next(self.steps)
+            return np.zeros((2, 1)), np.ones(2, dtype=np.float32), np.array(dones), infos
+
+        def close(self): ...
+        def get_attr(self, *a, **k):
+            return [None, None]
+
+        def set_attr(self, *a, **k): ...
+        def env_method(self, *a, **k): ...
+        def env_is_wrapped(self, *a, **k): ...
+
+    free, struck = {"collision": False, "is_success": False}, {"collision": True, "is_success": False}
+    steps = [
+        ([False, False], [free, struck]),
+        ([False, False], [free, struck]),
+        ([True, True], [{"collision": False, "is_success": True}, struck]),
+    ]
+    env = OutcomeTerms(Scripted(steps), collision_penalty=10.0, success_bonus=5.0)
+    env.reset()
+    rewards = [env.step(np.zeros((2, 4)))[1] for _ in steps]
+    np.testing.assert_allclose(rewards, [[1, -9], [1, 1], [6, 1]])

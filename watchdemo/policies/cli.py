@@ -15,7 +15,8 @@ from watchdemo.errors import UserError
 
 #: ``watchdemo train`` options that map one to one onto :class:`TrainConfig` fields.
 _CONFIG_OPTIONS = (
-    "algo", "timesteps", "seed", "task_weight", "task_axes", "warm_start_epochs", "relabel", "normalize",
+    "algo", "timesteps", "seed", "task_weight", "task_axes", "task_clearance", "collision_penalty", "success_bonus",
+    "warm_start_epochs", "relabel", "normalize",
     "bc_epochs", "n_envs", "vec_env", "train_goals",
 )
 
@@ -63,6 +64,12 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
                       "to the generator's reward each step; 0 = plain GAIL (default 3)")
     aids.add_argument("--task-axes", choices=("xy", "xyz"), help="distance the task term measures: xyz (default) or "
                       "xy = horizontal only, the board sets the height")
+    aids.add_argument("--task-clearance", type=float, help="height (m) above the goal the task term pulls the held "
+                      "cube to, so it slides in clear of the board; 0 = the goal itself (default 0.008)")
+    aids.add_argument("--collision-penalty", type=float, help="reward subtracted when the arm or cube first strikes "
+                      "the shelf; 0 = none (default 10)")
+    aids.add_argument("--success-bonus", type=float, help="reward added at the end of a successful episode; "
+                      "0 = none (default 10)")
     aids.add_argument("--warm-start-epochs", type=int, help="behaviour-cloning epochs before GAIL; 0 = none (default 50)")
     aids.add_argument("--relabel", choices=("none", "hindsight", "shift", "hindsight+shift"),
                       help="goal relabelling of the demos: hindsight = goal where the cube came to rest; "

@@ -1,4 +1,4 @@
-"""The dense task term, and GAIL whose generator reward adds it.
+"""The dense task term, the outcome terms, and GAIL whose generator reward adds them.
 
 The demos carry the path's shape (lift over the board edge); a dense task term carries the
 precision. The task term is ``-weight * |cube - goal|`` (metres) after every step, computed from
@@ -6,6 +6,13 @@ the flattened next observation, so it needs nothing but the observation the lear
 With ``axes="xy"`` only the horizontal distance counts (the board the cube lands on sets its
 height), meant to stop the pull on the held cube's height that presses it onto the board; measured
 worse than ``xyz`` (see ``experiments/learning_task.py``), so ``xyz`` is the default.
+
+The held cube's target is a carry point ``clearance`` above the goal (default 8 mm): aimed at
+the goal itself, the policy pressed the held cube onto the board and the palm below the tool
+struck it (most of the 63% collisions measured with the old defaults). :class:`OutcomeTerms`
+adds a penalty on the step of the first collision and a bonus for success at the horizon: together
+with the carry point they took GAIL from 23% to about 98% success on ``uniform:50`` (see
+``experiments/results/learning_task.md``).
 
 * ``PPO`` on the task term alone: the env's reward replaced by :func:`task_reward_fn` through
   ``imitation``'s ``RewardVecEnvWrapper``.
