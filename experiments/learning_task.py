@@ -135,14 +135,15 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS), help="which variants")
     parser.add_argument("--demos", default="virtual", help="demos folder or built-in set (default virtual)")
     parser.add_argument("--timesteps", type=int, help="GAIL/PPO budget (default 200000, or 60000 with --quick)")
+    parser.add_argument("--tag", help="write the results to learning_task[_quick]_TAG.{json,md} (for ablations on fewer seeds)")
     parser.add_argument("--vec-bench", action="store_true", help="only measure GAIL steps/s with dummy vs subproc envs")
     args = parser.parse_args()
     if args.vec_bench:
         vec_env_benchmark(load_demonstrations(args.demos), args.timesteps or 19_200)
         return
     timesteps = args.timesteps or (60_000 if args.quick else TrainConfig().timesteps)
-    suffix = "_quick" if args.quick else ""
-    runs = RESULTS / "tmp" / f"learning_task{suffix}"
+    runs = RESULTS / "tmp" / f"learning_task{'_quick' if args.quick else ''}"
+    suffix = ("_quick" if args.quick else "") + (f"_{args.tag}" if args.tag else "")
     demos = load_demonstrations(args.demos)
     started = time.perf_counter()
     rows: list[dict] = []
@@ -151,6 +152,7 @@ def main() -> None:
             (["--quick"] if args.quick else []) + ["--seeds", *map(str, args.seeds)] + ["--demos", args.demos]
             + (["--timesteps", str(args.timesteps)] if args.timesteps else [])
             + (["--variants", *args.variants] if args.variants != list(VARIANTS) else [])
+            + (["--tag", args.tag] if args.tag else [])
         ),
         "demos": args.demos,
         "timesteps": timesteps,
