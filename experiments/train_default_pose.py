@@ -33,10 +33,10 @@ MODEL = PoseModelConfig(arch="lstm", target="sixd", window=8, lstm_hidden=64, ls
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "watchdemo" / "pose" / "default_model.pt")
-    parser.add_argument("--subjects", type=int, default=100, help="training subjects")
+    parser.add_argument("--subjects", type=int, default=150, help="training subjects")
     parser.add_argument("--val-subjects", type=int, default=12)
     parser.add_argument("--eval-subjects", type=int, default=12)
-    parser.add_argument("--epochs", type=int, default=40, help="at most this many epochs (early stopping may end sooner)")
+    parser.add_argument("--epochs", type=int, default=80, help="at most this many epochs (early stopping may end sooner)")
     parser.add_argument("--minutes", type=float, default=None, help="optional time budget (makes the result depend on the CPU)")
     parser.add_argument("--rows-per-epoch", type=int, default=200_000)
     parser.add_argument("--threads", type=int, default=1)
