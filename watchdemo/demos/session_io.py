@@ -379,7 +379,18 @@ def copy_session(src: str | os.PathLike, dst: str | os.PathLike, metadata: Mappi
     source = read_session(src).metadata
     source.pop("complete", None)
     writer = SessionWriter(dst, {**source, **(metadata or {})})
+    copy_messages(src, writer)
+    return writer
+
+
+def copy_messages(src: str | os.PathLike, writer: SessionWriter, skip_prefix: str | None = None) -> None:
+    """Write every message of ``src`` (verbatim, with its schema) to ``writer``.
+
+    Topics starting with ``skip_prefix`` are left out, so a stage can replace its own channels.
+    """
     for message in iter_messages(src):
+        if skip_prefix is not None and message.topic.startswith(skip_prefix):
+            continue
         schema = message.schema
         writer.write_raw(
             message.topic,
@@ -390,5 +401,4 @@ def copy_session(src: str | os.PathLike, dst: str | os.PathLike, metadata: Mappi
             schema_encoding=schema.encoding if schema else "",
             schema_data=bytes(schema.data) if schema else b"",
         )
-    return writer
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from watchdemo.demos.session_io import SessionWriter, iter_messages, read_session
+from watchdemo.demos.session_io import SessionWriter, copy_messages, read_session
 from watchdemo.errors import UserError
 from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
@@ -117,15 +117,7 @@ def run_pose(
     os.close(handle)
     try:
         with SessionWriter(temporary, metadata) as writer:
-            for message in iter_messages(src):
-                if not message.topic.startswith("/pose/"):
-                    schema = message.schema
-                    writer.write_raw(
-                        message.topic, message.log_time_ns, message.data, message.encoding,
-                        schema_name=schema.name if schema else "",
-                        schema_encoding=schema.encoding if schema else "",
-                        schema_data=bytes(schema.data) if schema else b"",
-                    )
+            copy_messages(src, writer, skip_prefix="/pose/")
             _write_pose(writer, session, result, progress)
         os.replace(temporary, dst)
     finally:
