@@ -65,7 +65,7 @@ FIGURES = ("success_rate", "placement_error_cm_median", "collision_rate", "dtw")
 def run_one(variant: str, seed: int, timesteps: int, demos, runs: Path) -> list[dict]:
     """Train (unless already trained) and evaluate one variant with one seed in every setting."""
     settings = {"timesteps": timesteps, **VARIANTS[variant], "seed": seed}
-    run = runs / f"{variant}-seed{seed}"
+    run = runs / (f"{variant}-seed{seed}" + (f"-{timesteps}" if timesteps != 200_000 else ""))
     if not (run / SUMMARY).is_file():  # written last: the run is complete
         train(TrainConfig(**settings), demos, run)
     trained = json.loads((run / SUMMARY).read_text())
