@@ -18,14 +18,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
-from watchdemo.demos import protocol
-from watchdemo.demos import session_io as sio
 from watchdemo.demos.dataset import build_demos, save_demos
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
-from watchdemo.pose.virtual_session import make_session, subject_to_dict
+from watchdemo.pose.virtual_session import make_session
 
 RESULTS = Path(__file__).with_name("results") / "bench_demos.json"
 
@@ -33,15 +30,7 @@ RESULTS = Path(__file__).with_name("results") / "bench_demos.json"
 def write_session(path: Path, seed: int) -> float:
     """Write one virtual shelf session without markers; return its length in seconds."""
     session = make_session(task="shelf", seed=seed)
-    subject = subject_to_dict(session.subject)
-    metadata = {
-        "placement": session.placement.to_dict(),
-        "upper_arm_m": subject["upper_arm_m"],
-        "lower_arm_m": subject["lower_arm_m"],
-    }
-    with sio.SessionWriter(path, metadata) as writer:
-        for t, row in zip(session.send_time_s, session.fields):
-            writer.write_raw(sio.TOPIC_IMU_RAW, int(t * 1e9), protocol.encode_imu(row), sio.IMU_RAW_ENCODING)
+    session.write_recording(path, events=False)
     return float(session.send_time_s[-1])
 
 

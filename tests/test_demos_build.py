@@ -8,31 +8,16 @@ import numpy as np
 import pytest
 
 from watchdemo.cli import main
-from watchdemo.demos import protocol
-from watchdemo.demos import session_io as sio
 from watchdemo.demos.dataset import OBSERVATION_LAYOUT, build_demos, load_demos, summary_table
 from watchdemo.errors import UserError
-from watchdemo.pose.virtual_session import make_session, subject_to_dict
+from watchdemo.pose.virtual_session import make_session
 
 T0_NS = 1_700_000_000_000_000_000
 
 
 def write_session(path, session, *, events=True, metadata=None):
-    """Write a virtual session as the recorder would: raw datagrams at receive times, markers, metadata."""
-    subject = subject_to_dict(session.subject)
-    meta = {
-        "placement": session.placement.to_dict(),
-        "upper_arm_m": subject["upper_arm_m"],
-        "lower_arm_m": subject["lower_arm_m"],
-        **(metadata or {}),
-    }
-    with sio.SessionWriter(path, meta) as writer:
-        for t, row in zip(session.send_time_s, session.fields):
-            writer.write_raw(sio.TOPIC_IMU_RAW, T0_NS + int(t * 1e9), protocol.encode_imu(row), sio.IMU_RAW_ENCODING)
-        if events:
-            for event in session.events:
-                writer.write_event(T0_NS + int(event["t"] * 1e9), event["kind"], event["goal"])
-    return path
+    """Write a virtual session as the recorder would: datagrams at receive times, markers, metadata."""
+    return session.write_recording(path, events=events, metadata=metadata, start_ns=T0_NS)
 
 
 @pytest.fixture(scope="module")
@@ -79,16 +64,23 @@ def test_the_folder_loads_back_with_imitation_trajectories_of_the_env_horizon(ma
     assert "replay" in summary_table(loaded).splitlines()[0]
 
 
+def _demonstrated_goal(session, rows):
+    """Which of the session's goals the person was demonstrating over ``rows`` (truth, by majority)."""
+    demo = session.truth["demo"][rows[0] : rows[1]]
+    return int(np.bincount(demo[demo >= 0]).argmax())
+
+
 def test_without_markers_the_motion_gives_the_demos_and_says_why_one_is_left_out(tmp_path, predictor):
     session = make_session(task="shelf", seed=12)
     path = write_session(tmp_path / "s.mcap", session, events=False)
     demo_set = build_demos([path], None, predictor=predictor, mc_samples=0)
     assert all(d["segment_source"] == "motion" and d["goal_source"] == "rest" for d in demo_set.demos)
-    # Each demo found is one of the six, at most 8 cm off; the pose model misplaces one rest of
-    # this subject far off the shelf, and that demo is named in the notes, not silently lost.
-    nearest = np.linalg.norm(demo_set.goals[:, None] - session.goals_world[None], axis=-1)
-    assert len(demo_set.demos) >= 5 and nearest.min(axis=1).max() < 0.08
-    assert len(set(nearest.argmin(axis=1))) == len(demo_set.demos)
+    # Each demo found is a different one of the six, its goal (where the estimated wrist came to
+    # rest) at most 10 cm off the true one; a demo whose rest the pose model puts off the shelf is
+    # named in the notes, not silently lost.
+    demonstrated = [_demonstrated_goal(session, d["rows"]) for d in demo_set.demos]
+    assert len(demo_set.demos) >= 5 and len(set(demonstrated)) == len(demonstrated)
+    assert np.linalg.norm(demo_set.goals - session.goals_world[demonstrated], axis=1).max() < 0.10
     missing = 6 - len(demo_set.demos)
     assert sum("without resting on a shelf board" in n for n in demo_set.manifest["notes"]) == missing
 

@@ -234,8 +234,7 @@ class Recorder:
             if reason is not None:
                 self._rejected[reason] += 1
                 continue
-            self._writer.write_raw(sio.TOPIC_IMU_RAW, receive_ns, datagram, sio.IMU_RAW_ENCODING)
-            self._writer.write_json(sio.TOPIC_IMU, sio.IMU_SCHEMA_NAME, sio.IMU_SCHEMA, receive_ns, sample._asdict())
+            self._writer.write_imu(receive_ns, datagram, sample)
             self._accepted += 1
             clock_s = protocol.watch_clock_s(sample)
             if self._last_clock_s is not None and protocol.clock_went_backwards(self._last_clock_s, clock_s):

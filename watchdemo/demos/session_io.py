@@ -185,6 +185,12 @@ class SessionWriter:
         self._channels[topic] = channel_id
         return channel_id
 
+    def write_imu(self, log_time_ns: int, datagram: bytes, sample: protocol.ImuSample | None = None) -> None:
+        """Append an accepted IMU datagram: verbatim to ``/watch/imu_raw``, decoded to ``/watch/imu``."""
+        sample = protocol.decode_imu(datagram) if sample is None else sample
+        self.write_raw(TOPIC_IMU_RAW, log_time_ns, datagram, IMU_RAW_ENCODING)
+        self.write_json(TOPIC_IMU, IMU_SCHEMA_NAME, IMU_SCHEMA, log_time_ns, sample._asdict())
+
     def write_event(self, t_ns: int, kind: str, goal: Iterable[float] | None = None) -> None:
         """Append a ``/demo/events`` marker (``start``, ``stop`` or ``discard``)."""
         event = {"t_ns": int(t_ns), "kind": kind, "goal": None if goal is None else [float(v) for v in goal]}

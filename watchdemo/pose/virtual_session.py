@@ -46,6 +46,33 @@ class VirtualSession:
     events: list[dict[str, Any]]
     goals_world: np.ndarray  #: (G, 3) the goals demonstrated, in order (empty for random motion)
 
+    def recording_metadata(self) -> dict[str, Any]:
+        """The ``session`` metadata a recording of this session carries (what ``watchdemo record`` is told)."""
+        return {
+            "upper_arm_m": self.subject.upper_arm_m,
+            "lower_arm_m": self.subject.lower_arm_m,
+            "handedness": "left",
+            "placement": self.placement.to_dict(),
+        }
+
+    def write_recording(
+        self, path: str | Path, *, events: bool = True, metadata: dict[str, Any] | None = None, start_ns: int = 0
+    ) -> Path:
+        """Write this session as ``watchdemo record`` would have recorded it (no loss, no UDP).
+
+        Datagrams go in at their send times after ``start_ns``; ``events`` also writes the demos'
+        ``/demo/events`` markers; ``metadata`` is merged over :meth:`recording_metadata`.
+        """
+        from watchdemo.demos.protocol import encode_imu
+        from watchdemo.demos.session_io import SessionWriter
+
+        with SessionWriter(path, {**self.recording_metadata(), **(metadata or {})}) as writer:
+            for t, row in zip(self.send_time_s, self.fields):
+                writer.write_imu(start_ns + int(t * 1e9), encode_imu(row))
+            for event in self.events if events else ():
+                writer.write_event(start_ns + int(event["t"] * 1e9), event["kind"], event["goal"])
+        return Path(path)
+
     def save_truth(self, path: str | Path) -> None:
         """Write the ground truth as ``.npz``: truth arrays, world-frame positions, subject, placement.
 
@@ -118,7 +145,6 @@ def make_session(
     builder = MotionBuilder(subject, rng, RELAXED)
     if calibrate:
         add_calibration(builder, rng)
-    events_body: list[tuple[int, int, str]] = []
     if task == "random":
         add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds), functional_share)
         goals = np.zeros((0, 3))
