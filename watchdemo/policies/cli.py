@@ -55,7 +55,7 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
                         "'scripted' (via-point expert) or 'virtual' (the virtual human's true wrist paths)")
     parser.add_argument("--algo", choices=("gail", "bc", "ppo", "scripted"), help="learner (default gail)")
     parser.add_argument("--out", required=True, type=Path, help="run folder to write")
-    parser.add_argument("--timesteps", type=_positive_int, help="env steps of GAIL/PPO training (default 200000)")
+    parser.add_argument("--timesteps", type=_positive_int, help="env steps of GAIL/PPO training (default 400000)")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint, "
                         "with its own settings (and its demos, unless --demos is given); --timesteps sets a new budget")

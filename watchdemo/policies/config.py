@@ -63,7 +63,7 @@ class TrainConfig:
     """
 
     algo: str = "gail"
-    timesteps: int = 200_000
+    timesteps: int = 400_000
     seed: int = 0
     task_weight: float = 3.0
     task_axes: str = "xyz"
