@@ -11,8 +11,9 @@ The held cube's target is a carry point ``clearance`` above the goal (default 8 
 the goal itself, the policy pressed the held cube onto the board and the palm below the tool
 struck it (most of the 63% collisions measured with the old defaults). :class:`OutcomeTerms`
 adds a penalty on the step of the first collision and a bonus for success at the horizon: together
-with the carry point they took GAIL from 23% to about 98% success on ``uniform:50`` (see
-``experiments/results/learning_task.md``).
+with the carry point (and dropping demos whose replay strikes the shelf) they took GAIL from 23%
+to 73% success on ``uniform:50`` at 200k steps, with no collisions, and to 92% at the 400k-step
+default (3 seeds; ``experiments/results/learning_task*.md``).
 
 * ``PPO`` on the task term alone: the env's reward replaced by :func:`task_reward_fn` through
   ``imitation``'s ``RewardVecEnvWrapper``.
