@@ -37,19 +37,12 @@ def record_session(out: Path, seed: int, log: TextIO) -> tuple[Path, Path]:
     from watchdemo.demos.recorder import Recorder
     from watchdemo.demos.virtual_watch import stream_session
     from watchdemo.envs.goals import goal_set
-    from watchdemo.pose.virtual_session import make_session, subject_to_dict
+    from watchdemo.pose.virtual_session import make_session
 
     session = make_session(task="shelf", goals_world=goal_set("demo"), seed=seed)
     mcap, truth = out / "session.mcap", out / "truth.npz"
     session.save_truth(truth)
-    subject = subject_to_dict(session.subject)
-    metadata = {
-        "subject": f"virtual-{seed}",
-        "upper_arm_m": subject["upper_arm_m"],
-        "lower_arm_m": subject["lower_arm_m"],
-        "handedness": "left",
-        "placement": session.placement.to_dict(),
-    }
+    metadata = {"subject": f"virtual-{seed}", **session.recording_metadata()}
     recorder = Recorder(mcap, metadata, host="127.0.0.1", port=0)
     stop = threading.Event()
     listener = threading.Thread(target=recorder.run, kwargs={"stop": stop}, daemon=True)
