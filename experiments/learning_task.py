@@ -10,7 +10,7 @@ distance to the virtual human's paths.
     python experiments/learning_task.py --quick          # smaller budget, 3 seeds
     python experiments/learning_task.py --seeds 0 1 2 3 4
 
-Runs go to ``experiments/results/tmp/learning_task/`` (git-ignored) and are reused when present (delete them to
+Runs go to ``experiments/results/tmp/learning_task/DIGEST/`` (git-ignored; DIGEST names the demos) and are reused when present (delete them to
 retrain), so an interrupted benchmark picks up where it stopped. Results: ``learning_task.json`` and
 ``learning_task.md`` in ``experiments/results/`` (``_quick`` suffixed with ``--quick``), rewritten
 after every run.
@@ -65,7 +65,8 @@ FIGURES = ("success_rate", "placement_error_cm_median", "collision_rate", "dtw")
 def run_one(variant: str, seed: int, timesteps: int, demos, runs: Path) -> list[dict]:
     """Train (unless already trained) and evaluate one variant with one seed in every setting."""
     settings = {"timesteps": timesteps, **VARIANTS[variant], "seed": seed}
-    run = runs / (f"{variant}-seed{seed}" + (f"-{timesteps}" if timesteps != 200_000 else ""))
+    # Runs are reused only for the same demos: the folder is named after their digest.
+    run = runs / demos.digest[:12] / (f"{variant}-seed{seed}" + (f"-{timesteps}" if timesteps != 200_000 else ""))
     if not (run / SUMMARY).is_file():  # written last: the run is complete
         train(TrainConfig(**settings), demos, run)
     trained = json.loads((run / SUMMARY).read_text())
