@@ -52,7 +52,7 @@ def main() -> None:
         headings.append(np.degrees(np.angle(np.exp(1j * (found - session.subject.heading_rad)))))
     fields = np.concatenate(rows)
     dt = fields[:, IMU_INDEX["dt"]]
-    relative = fields[:, IMU_INDEX["pressure"]] - fields[:, IMU_INDEX["chest_pressure"]]
+    relative = fields[:, IMU_INDEX["pressure"]] - fields[:, IMU_INDEX["cal_pressure"]]
     heading_error = np.abs(headings)
     simulated = {
         "dt_mean_s": dt.mean(),

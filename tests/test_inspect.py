@@ -22,7 +22,7 @@ def calibrated_rows(n: int) -> np.ndarray:
     rows[:, protocol.IMU_INDEX["rotvec_w"]] = 1.0
     rows[:, protocol.IMU_INDEX["pressure"]] = 1000.0 + 0.01 * np.arange(n)
     rows[:, 23:27] = [0.6, 0.0, 0.0, 0.8]
-    rows[:, protocol.IMU_INDEX["chest_pressure"]] = 1000.5
+    rows[:, protocol.IMU_INDEX["cal_pressure"]] = 1000.5
     return rows
 
 
@@ -53,8 +53,8 @@ def test_summary_counts_rate_gaps_rejections_and_calibration(tmp_path):
     assert summary["gaps"][0]["at_s"] == pytest.approx(1.19)
     assert summary["rejected"] == {"size": 2, "dt": 1} and summary["clock_backwards"] == 1
     calibration = summary["calibration"]
-    assert calibration["calibrated"] and calibration["chest_pressure_hpa"] == pytest.approx(1000.5)
-    assert calibration["forward_quaternion_wxyz"] == pytest.approx([0.6, 0.0, 0.0, 0.8])
+    assert calibration["calibrated"] and calibration["pressure_hpa"] == pytest.approx(1000.5)
+    assert calibration["quaternion_wxyz"] == pytest.approx([0.6, 0.0, 0.0, 0.8])
     assert list(summary["placement"]["shoulder"]) == [0.3, 0.0, 0.4] and summary["subject"] == "ada"
     assert set(summary["channels"]) == {sio.TOPIC_IMU_RAW, sio.TOPIC_IMU}
 

@@ -25,7 +25,7 @@ def test_datagram_is_28_big_endian_floats_in_table_order():
     values = [float(i) + 0.5 for i in range(28)]
     datagram = struct.pack(">28f", *values)
     sample = protocol.decode_imu(datagram)
-    assert sample.dt == 0.5 and sample.nano == 4.5 and sample.rotvec_w == 5.5 and sample.chest_pressure == 27.5
+    assert sample.dt == 0.5 and sample.nano == 4.5 and sample.rotvec_w == 5.5 and sample.cal_pressure == 27.5
     assert list(sample) == values
     assert protocol.encode_imu(sample) == datagram
     assert protocol.encode_imu(valid_row(dt=1.0))[:4] == b"\x3f\x80\x00\x00"  # 1.0f, most significant byte first
@@ -57,7 +57,7 @@ def test_wrong_sizes_are_refused():
     [
         ({"gyro_x": math.nan}, protocol.REJECT_NONFINITE),
         ({"pressure": math.inf}, protocol.REJECT_NONFINITE),
-        ({"chest_pressure": -math.inf}, protocol.REJECT_NONFINITE),
+        ({"cal_pressure": -math.inf}, protocol.REJECT_NONFINITE),
         ({"rotvec_w": 0.5}, protocol.REJECT_QUATERNION),
         ({"rotvec_w": 1.2}, protocol.REJECT_QUATERNION),
         ({"rotvec_w": 0.0}, protocol.REJECT_QUATERNION),
@@ -88,7 +88,7 @@ def test_watch_clock_and_backwards_detection():
 
 def test_calibration_is_recognised():
     assert not protocol.is_calibrated(protocol.decode_imu(protocol.encode_imu(valid_row())))
-    assert protocol.is_calibrated(protocol.decode_imu(protocol.encode_imu(valid_row(chest_pressure=1013.0))))
+    assert protocol.is_calibrated(protocol.decode_imu(protocol.encode_imu(valid_row(cal_pressure=1013.0))))
     assert protocol.is_calibrated(protocol.decode_imu(protocol.encode_imu(valid_row(fwd_w=0.6, fwd_z=0.8))))
 
 

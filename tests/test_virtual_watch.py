@@ -136,6 +136,6 @@ def test_sensor_statistics_look_like_real_recordings():
         assert 2.8 < column(f"grav_{axis}").std() < 5.6  # real: 3.7 .. 4.7 m/s^2
     gravity = fields[:, 20:23].astype(float)
     np.testing.assert_allclose(np.linalg.norm(gravity, axis=1).mean(), 9.81, rtol=0.02)
-    calibrated = column("chest_pressure") != 0
-    relative = (column("pressure") - column("chest_pressure"))[calibrated]
+    calibrated = column("cal_pressure") != 0
+    relative = (column("pressure") - column("cal_pressure"))[calibrated]
     assert abs(relative.mean()) < 0.2 and 0.02 < relative.std() < 0.15  # real: mean -0.04, std 0.07 hPa

@@ -393,7 +393,7 @@ def _segments(session: Any, order: np.ndarray, fields: np.ndarray, times: np.nda
 
 def _calibration_end(fields: np.ndarray) -> int:
     """First row that carries the watch's calibration (0 when none does): demos come after it."""
-    calibrated = np.flatnonzero(fields[:, segment.IMU_INDEX["chest_pressure"]] != 0.0)
+    calibrated = np.flatnonzero(fields[:, segment.IMU_INDEX["cal_pressure"]] != 0.0)
     return int(calibrated[0]) if len(calibrated) else 0
 
 

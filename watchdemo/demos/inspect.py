@@ -51,9 +51,9 @@ def _calibration(fields: np.ndarray) -> dict[str, Any]:
     pressure = fields[:, protocol.IMU_INDEX["pressure"]]
     return {
         "calibrated": True,
-        "forward_quaternion_wxyz": [last.fwd_w, last.fwd_x, last.fwd_y, last.fwd_z],
-        "chest_pressure_hpa": last.chest_pressure,
-        "mean_relative_pressure_hpa": float(np.mean(pressure - last.chest_pressure)),
+        "quaternion_wxyz": [last.fwd_w, last.fwd_x, last.fwd_y, last.fwd_z],
+        "pressure_hpa": last.cal_pressure,
+        "mean_relative_pressure_hpa": float(np.mean(pressure - last.cal_pressure)),
     }
 
 
@@ -75,8 +75,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     ]
     calibration = summary["calibration"]
     if calibration["calibrated"]:
-        quaternion = ", ".join(f"{v:.4f}" for v in calibration["forward_quaternion_wxyz"])
-        lines.append(f"  calibration  forward ({quaternion}), chest pressure {calibration['chest_pressure_hpa']:.2f} hPa")
+        quaternion = ", ".join(f"{v:.4f}" for v in calibration["quaternion_wxyz"])
+        lines.append(f"  calibration  quaternion ({quaternion}), pressure {calibration['pressure_hpa']:.2f} hPa")
     else:
         lines.append("  calibration  none")
     placement = summary["placement"]

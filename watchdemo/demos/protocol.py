@@ -42,11 +42,11 @@ IMU_FIELD_DOCS: tuple[tuple[str, str], ...] = (
     ("grav_x", "gravity as an accelerometer at rest reads it, m/s^2, device frame"),
     ("grav_y", "gravity as an accelerometer at rest reads it, m/s^2, device frame"),
     ("grav_z", "gravity as an accelerometer at rest reads it, m/s^2, device frame"),
-    ("fwd_w", "calibration: rotation vector with the arm stretched forward, w (1 if uncalibrated)"),
-    ("fwd_x", "calibration forward quaternion, x"),
-    ("fwd_y", "calibration forward quaternion, y"),
-    ("fwd_z", "calibration forward quaternion, z"),
-    ("chest_pressure", "calibration: pressure at chest height, hPa (0 if uncalibrated)"),
+    ("fwd_w", "calibration quaternion: the rotation vector averaged over the calibration hold, w (1 if none)"),
+    ("fwd_x", "calibration quaternion, x"),
+    ("fwd_y", "calibration quaternion, y"),
+    ("fwd_z", "calibration quaternion, z"),
+    ("cal_pressure", "calibration pressure: the pressure averaged over the calibration hold, hPa (0 if none)"),
 )
 
 #: Field names in wire order.
@@ -62,6 +62,9 @@ IMU_DATAGRAM_SIZE = 112
 _IMU_STRUCT = struct.Struct(">28f")
 #: numpy dtype of the wire values (big-endian float32).
 IMU_WIRE_DTYPE = np.dtype(">f4")
+
+#: Near sea level, pressure falls by about this much per metre of height.
+HPA_PER_METRE = 0.12
 
 AUDIO_PORT = 65001
 AUDIO_DATAGRAM_SIZE = 2048
@@ -145,7 +148,7 @@ def clock_went_backwards(previous_s: float, current_s: float) -> bool:
 def is_calibrated(sample: ImuSample) -> bool:
     """Whether the watch had been calibrated when it sent this sample (fields 23..27 are set)."""
     forward = (sample.fwd_w, sample.fwd_x, sample.fwd_y, sample.fwd_z)
-    return sample.chest_pressure != 0.0 or forward != (1.0, 0.0, 0.0, 0.0)
+    return sample.cal_pressure != 0.0 or forward != (1.0, 0.0, 0.0, 0.0)
 
 
 def decode_audio(datagram: bytes) -> np.ndarray:
