@@ -309,12 +309,11 @@ def _session_demos(
     fields = session.fields[order]
     times = segment.watch_time_s(fields)
     try:
-        calibration = calibrate(fields)
+        calibration = calibrate(fields, session.metadata.get("app_version"))
     except UserError as error:
         raise UserError(f"{path}: {error}") from None
     require_left_wrist(calibration, session.metadata.get("handedness"), str(path))
-    if calibration.source != "watch":
-        notes.append("the watch sent no calibration: estimated from the holds at the start of the recording")
+    notes.extend(calibration.notes)
     features = predictor.features(fields, upper, lower, calibration)
     # The model's windows do not reach back across a long gap in the data.
     sequence_start = np.zeros(len(fields), dtype=np.int64)

@@ -124,8 +124,8 @@ class PosePredictor:
     ) -> PoseResult:
         """Arm pose at every datagram of a recording ``(N, 28)``, batched over the whole recording.
 
-        The calibration is the watch's own (fields 23..27) or estimated from the recording unless
-        given. All datagrams are seen by the same ``mc_samples`` thinned networks (dropout masks),
+        The calibration is the watch's own (fields 23..27, current app) or estimated from the
+        recording unless given. All datagrams are seen by the same ``mc_samples`` thinned networks (dropout masks),
         so ``wrist_samples[:, k]`` is one coherent trajectory. ``mc_samples = 0`` switches dropout
         off (one deterministic pass, zero spread).
         """
@@ -186,17 +186,20 @@ class PosePredictor:
         lower_arm_m: float,
         mc_samples: int = STREAM_MC_SAMPLES,
         calibration: Calibration | None = None,
+        convention: str = "current",
     ) -> StreamingPredictor:
         """A predictor fed one datagram at a time (see :class:`StreamingPredictor`)."""
-        return StreamingPredictor(self, upper_arm_m, lower_arm_m, mc_samples, calibration)
+        return StreamingPredictor(self, upper_arm_m, lower_arm_m, mc_samples, calibration, convention)
 
 
 class StreamingPredictor:
     """Live arm pose: :meth:`push` one datagram, get the pose at that datagram.
 
     It keeps the last ``window`` feature rows (a stateful LSTM keeps its state instead). Without a
-    given calibration it uses the one in the datagrams as soon as they carry one (before that,
-    heading 0 and relative pressure 0). Each prediction draws fresh dropout masks.
+    given calibration it takes the first one the datagrams carry, read under ``convention``, and
+    keeps it (the current app replaces its calibration once more mid-stream, at a pose that need
+    not face forward); before any, heading 0 and relative pressure 0. Each prediction draws fresh
+    dropout masks.
     """
 
     def __init__(
@@ -206,8 +209,10 @@ class StreamingPredictor:
         lower_arm_m: float,
         mc_samples: int = STREAM_MC_SAMPLES,
         calibration: Calibration | None = None,
+        convention: str = "current",
     ):
         self.predictor = predictor
+        self.convention = convention
         self.upper_arm_m = float(upper_arm_m)
         self.lower_arm_m = float(lower_arm_m)
         self.mc_samples = mc_samples
@@ -220,10 +225,11 @@ class StreamingPredictor:
     def push(self, fields: np.ndarray, return_samples: bool = False) -> PoseResult:
         """Pose at this datagram ``(28,)``: a :class:`PoseResult` with ``N = 1``."""
         fields = np.asarray(fields, dtype=np.float32).reshape(1, -1)
-        calibration = self.calibration or calibration_from_fields(fields) or _UNCALIBRATED
+        self.calibration = self.calibration or calibration_from_fields(fields, self.convention)
+        calibration = self.calibration or _UNCALIBRATED
         row = self.predictor.features(fields, self.upper_arm_m, self.lower_arm_m, calibration)[0]
         if calibration is _UNCALIBRATED:
-            row[_REL_PRESSURE] = 0.0  # no chest reference yet
+            row[_REL_PRESSURE] = 0.0  # no pressure reference yet
         model = self.predictor.model
         if model.config.stateful:
             output, self._state = model.trunk_sequence(torch.from_numpy(row)[None, None], self._state)
@@ -239,7 +245,7 @@ class StreamingPredictor:
         return _summarise(model.config.target, values, upper, lower, return_samples)
 
 
-_UNCALIBRATED = Calibration(heading_rad=0.0, chest_pressure_hpa=0.0, source="none")
+_UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")
 _REL_PRESSURE = WATCH_FEATURES.index("rel_pressure")
 
 

@@ -115,14 +115,16 @@ def rot_z(angle: np.ndarray) -> np.ndarray:
     return axis_angle_to_matrix(np.array([0.0, 0.0, 1.0]), angle)
 
 
-def heading(m: np.ndarray) -> np.ndarray:
-    """Heading (rotation about the vertical z axis) of rotations, radians.
+def heading(m: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Heading (rotation about the vertical z axis) of the rotated ``axis`` (0: x, 1: y), radians.
 
-    It is the direction of the rotated x axis projected onto the horizontal plane: for the watch
-    held with the forearm stretched forward (device x along the forearm), the body's facing direction.
+    It is the direction of that axis projected onto the horizontal plane, from the parent's x
+    towards its y: the body's facing direction for the device axis that pointed forward in a
+    calibration hold (device y in the current app's level hold, device x with the arm stretched
+    forward in the older releases').
     """
     m = np.asarray(m, dtype=float)
-    return np.arctan2(m[..., 1, 0], m[..., 0, 0])
+    return np.arctan2(m[..., 1, axis], m[..., 0, axis])
 
 
 def matrix_to_sixd(m):

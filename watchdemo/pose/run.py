@@ -73,6 +73,7 @@ class RunReport:
     upper_arm_m: float
     lower_arm_m: float
     calibration_source: str
+    calibration_notes: tuple[str, ...]
     mc_samples: int
     multimodal_share: float
 
@@ -100,7 +101,7 @@ def run_pose(
     upper = float(upper_arm_m or session.metadata.get("upper_arm_m") or DEFAULT_UPPER_ARM_M)
     lower = float(lower_arm_m or session.metadata.get("lower_arm_m") or DEFAULT_LOWER_ARM_M)
     predictor = predictor or PosePredictor.load()
-    calibration = calibrate(session.fields)
+    calibration = calibrate(session.fields, session.metadata.get("app_version"))
     require_left_wrist(calibration, session.metadata.get("handedness"), str(src))
     result = predictor.predict_session(
         session.fields, upper, lower, mc_samples=mc_samples, calibration=calibration, return_samples=samples
@@ -130,6 +131,7 @@ def run_pose(
         upper_arm_m=upper,
         lower_arm_m=lower,
         calibration_source=calibration.source,
+        calibration_notes=calibration.notes,
         mc_samples=mc_samples,
         multimodal_share=float(result.multimodal.mean()),
     )

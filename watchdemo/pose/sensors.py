@@ -14,8 +14,8 @@ model here follows it field by field:
 - ``grav``: gravity in the device frame, as an accelerometer at rest reads it;
 - ``pressure``: ambient pressure falling 0.12 hPa per metre of watch height, drifting slowly, with
   the barometer's noise, updated at 25 Hz;
-- fields 23..27: the calibration the app computes (the means of its two 3-second holds), repeated in
-  every datagram once calibration is complete.
+- fields 23..27: the calibration the app computes, in every datagram: the current app's level hold
+  (:func:`apply_level_calibration`) or the older releases' two steps (:func:`apply_two_step_calibration`).
 """
 
 from __future__ import annotations
@@ -25,12 +25,20 @@ import datetime
 
 import numpy as np
 
+from watchdemo.demos.protocol import HPA_PER_METRE, IMU_INDEX
 from watchdemo.pose.rotations import matrix_to_quat, quat_multiply, quat_normalize, rot_z
 from watchdemo.pose.virtual_human import MOTION_RATE_HZ, ArmMotion, Phase, Subject
 
 GRAVITY = 9.81
-HPA_PER_METRE = 0.12
 BAROMETER_RATE_HZ = 25.0
+#: The current app's level test: the gravity sensor's z reading at least this (screen up, within 6.3 deg).
+LEVEL_GRAVITY_Z = 9.75
+#: The current app averages each calibration over this long a stretch of level hold.
+LEVEL_WINDOW_S = 0.1
+
+_ROTVEC = slice(IMU_INDEX["rotvec_w"], IMU_INDEX["rotvec_z"] + 1)
+_CAL_QUAT = slice(IMU_INDEX["fwd_w"], IMU_INDEX["fwd_z"] + 1)
+_PRESSURE, _CAL_PRESSURE = IMU_INDEX["pressure"], IMU_INDEX["cal_pressure"]
 UNCALIBRATED_FORWARD = np.array([1.0, 0.0, 0.0, 0.0])
 #: Reflection of the body frame through its sagittal plane (left arm into right arm).
 MIRROR = np.diag([1.0, -1.0, 1.0])
@@ -73,11 +81,12 @@ def simulate_watch(
     subject: Subject,
     rng: np.random.Generator,
     start_clock: datetime.datetime,
-    send_calibration: bool = True,
 ) -> WatchStream:
     """Simulate the watch app's datagrams over ``motion`` for ``subject`` (see the module docstring).
 
-    For a subject with the watch on the right wrist, the arm is the left arm's mirror image.
+    Fields 23..27 hold the app's "no calibration" values; the ``apply_*_calibration`` functions
+    fill them in. For a subject with the watch on the right wrist, the arm is the left arm's mirror
+    image.
     """
     sensor = subject.sensor
     dt_grid = 1.0 / MOTION_RATE_HZ
@@ -150,8 +159,6 @@ def simulate_watch(
     fields[:, 19] = pressure
     fields[:, 20:23] = gravity
     fields[:, 23:27] = UNCALIBRATED_FORWARD
-    if send_calibration:
-        _add_calibration_fields(fields, motion.phase[index])
     return WatchStream(fields=fields.astype(np.float32), send_time_s=times, sample_index=index)
 
 
@@ -170,8 +177,12 @@ def _barometer(
     return readings[np.maximum(latest, 0)]
 
 
-def _add_calibration_fields(fields: np.ndarray, phase: np.ndarray) -> None:
-    """Fill fields 23..27 as the app does: means of its holds, sent from the end of step 2 on."""
+def apply_two_step_calibration(fields: np.ndarray, phase: np.ndarray) -> None:
+    """Older app releases: fill fields 23..27 with the means of the two 3-second holds.
+
+    ``phase`` is each datagram's :class:`Phase`. The datagrams carry the calibration from the end of
+    the arm-forward step on; before it, the app's "no calibration" values.
+    """
     chest = phase == Phase.CALIB_CHEST
     forward = phase == Phase.CALIB_FORWARD
     if not chest.any() or not forward.any():
@@ -179,12 +190,66 @@ def _add_calibration_fields(fields: np.ndarray, phase: np.ndarray) -> None:
     # The app records 3 s after the user starts each step; the holds are a little longer than that.
     chest_rows = _first_seconds(fields, chest, 3.0)
     forward_rows = _first_seconds(fields, forward, 3.0)
-    quats = fields[forward_rows, 5:9]
-    quats = quats * np.sign(quats @ quats[0])[:, None]
-    mean_forward = quat_normalize(quats.mean(axis=0))
     done = np.flatnonzero(forward)[-1] + 1
-    fields[done:, 23:27] = mean_forward
-    fields[done:, 27] = fields[chest_rows, 19].mean()
+    fields[done:, _CAL_QUAT] = _mean_quaternion(fields[forward_rows, _ROTVEC])
+    fields[done:, _CAL_PRESSURE] = fields[chest_rows, _PRESSURE].mean()
+
+
+def level_windows(fields: np.ndarray, times_s: np.ndarray) -> list[np.ndarray]:
+    """The current app's calibration windows: rows of each :data:`LEVEL_WINDOW_S` of level hold.
+
+    The app's loop (``gravityCheck`` in the watch app's source) restarts a window whenever the
+    gravity sensor's z reading drops below :data:`LEVEL_GRAVITY_Z`, and completes it once the watch
+    has stayed level for :data:`LEVEL_WINDOW_S`; the next window starts right after. The app reads
+    the sensors every 10 ms; the datagram rows, about every 12 ms, stand in for those reads.
+    """
+    windows, rows, started = [], [], None
+    level = fields[:, IMU_INDEX["grav_z"]] >= LEVEL_GRAVITY_Z
+    for row in range(len(fields)):
+        if not level[row]:
+            rows, started = [], None
+            continue
+        if started is None:
+            started = times_s[row]
+        rows.append(row)
+        if times_s[row] - started >= LEVEL_WINDOW_S:
+            windows.append(np.array(rows))
+            rows, started = [], None
+    return windows
+
+
+def apply_level_calibration(fields: np.ndarray, times_s: np.ndarray, stream_start_s: float) -> int:
+    """The current app: fill fields 23..27 as it does, and return the first row it streams.
+
+    Before streaming, the app keeps storing each completed :func:`level_windows` window's mean
+    quaternion and mean pressure, and the "Stream IMU" switch is enabled only while the watch is
+    level after one, so every datagram, from the first, carries the last window before the switch
+    was tapped at ``stream_start_s``. The loop only checks for streaming between windows: the window
+    under way at the tap (or, if the watch leaves level first, the next level hold, however late)
+    still completes and replaces the calibration once, mid-stream. The datagrams carry that too.
+
+    Raises:
+        ValueError: no window completed before ``stream_start_s`` (the app would not stream).
+    """
+    windows = level_windows(fields, times_s)
+    ends = np.array([times_s[rows[-1]] for rows in windows])
+    before = np.flatnonzero(ends < stream_start_s)
+    if not len(before):
+        raise ValueError("the watch was never held level for 0.1 s before streaming: the app would not stream")
+    first = int(np.searchsorted(times_s, stream_start_s))
+    for number in (before[-1], before[-1] + 1):
+        if number < len(windows):
+            rows = windows[number]
+            since = max(first, rows[-1] + 1) if number > before[-1] else first
+            fields[since:, _CAL_QUAT] = _mean_quaternion(fields[rows, _ROTVEC])
+            fields[since:, _CAL_PRESSURE] = fields[rows, _PRESSURE].mean()
+    return first
+
+
+def _mean_quaternion(quats: np.ndarray) -> np.ndarray:
+    """Mean of nearby quaternions, signs aligned to the first (as the app's ``quatAverage``)."""
+    quats = quats * np.sign(quats @ quats[0])[:, None]
+    return quat_normalize(quats.mean(axis=0))
 
 
 def _first_seconds(fields: np.ndarray, mask: np.ndarray, seconds: float) -> np.ndarray:

@@ -97,7 +97,7 @@ def session_dataset(session: VirtualSession, subject_id: int) -> PoseDataset:
     calibration holds, which are easy and would flatter the figures.
     """
     subject = session.subject
-    features = session_features(session.fields, calibrate(session.fields), subject.upper_arm_m, subject.lower_arm_m)
+    features = session_features(session.fields, calibrate(session.fields, session.app_version), subject.upper_arm_m, subject.lower_arm_m)
     return PoseDataset.from_recording(
         features,
         quat_to_matrix(session.truth["upper_arm_quat"]),

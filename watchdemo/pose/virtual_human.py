@@ -36,14 +36,15 @@ class Phase(enum.IntEnum):
     """What the person is doing at a sample (stored per sample in motions and in ground truth)."""
 
     IDLE = 0  #: arm relaxed before calibration
-    CALIB_CHEST = 1  #: holding the watch still at chest height (calibration step 1)
-    CALIB_FORWARD = 2  #: holding the arm stretched forward (calibration step 2)
+    CALIB_CHEST = 1  #: older app releases: holding the watch still at chest height (step 1)
+    CALIB_FORWARD = 2  #: older app releases: holding the arm stretched forward (step 2)
     REST = 3  #: holding still at the start position between demonstrations
     DEMO = 4  #: carrying the cube from the start to a shelf goal
     PLACE = 5  #: holding the cube at the goal while releasing it
     RETURN = 6  #: going back to the start position
     RANDOM = 7  #: natural random arm motion
     TRANSITION = 8  #: moving between any of the above
+    CALIB_LEVEL = 9  #: the current app: watch held level across the body until the stream starts
 
 
 @dataclasses.dataclass(frozen=True)
@@ -174,6 +175,11 @@ class MotionBuilder:
     def joints(self) -> np.ndarray:
         """The arm's current joint angles."""
         return self._joints[-1][-1]
+
+    @property
+    def seconds(self) -> float:
+        """Length of the motion so far."""
+        return (sum(len(part) for part in self._joints) - 1) / MOTION_RATE_HZ
 
     def hold(self, seconds: float, phase: Phase, demo: int = -1) -> None:
         """Stay at the current pose for ``seconds``."""
@@ -373,14 +379,74 @@ def forward_pose(rng: np.random.Generator) -> np.ndarray:
     )
 
 
-def add_calibration(builder: MotionBuilder, rng: np.random.Generator, hold_s: float = 3.0) -> None:
-    """The app's two-step calibration: chest height, then arm forward, ``hold_s`` each."""
+def add_two_step_calibration(builder: MotionBuilder, rng: np.random.Generator, hold_s: float = 3.0) -> None:
+    """The older app releases' calibration: chest height, then arm forward, ``hold_s`` each."""
     speed = builder.subject.speed
     builder.hold(rng.uniform(0.8, 1.5), Phase.IDLE)
     builder.move_joints(chest_pose(rng), 1.2 / speed, Phase.TRANSITION)
     builder.hold(hold_s + 0.3, Phase.CALIB_CHEST)
     builder.move_joints(forward_pose(rng), 1.2 / speed, Phase.TRANSITION)
     builder.hold(hold_s + 0.3, Phase.CALIB_FORWARD)
+
+
+#: The level hold's device axes in the body frame (columns): x to the body's right, y forward, z up.
+LEVEL_DEVICE = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+#: How far from "parallel to the hip" people hold the forearm (yaw, degrees, standard deviation).
+LEVEL_YAW_STD_DEG = 6.0
+#: How far from level people hold the watch: within the app's threshold (gravity z >= 9.75 m/s^2,
+#: 6.3 degrees), since the app waits until it is; degrees, the most a subject settles at.
+LEVEL_TILT_MAX_DEG = 4.5
+
+
+def level_hold_joints(subject: Subject, rng: np.random.Generator) -> np.ndarray:
+    """Joint angles of the current app's calibration hold: "level to ground and parallel to Hip".
+
+    The forearm lies across the front of the body, palm down, and the person turns it until the
+    *watch* reads level (they watch the app's gravity number), so the device frame, not the
+    forearm, is what is level: device x to the body's right (a few degrees of yaw off parallel),
+    device y forward, z up, tilted by at most :data:`LEVEL_TILT_MAX_DEG`. The upper arm hangs
+    forward of the torso, elbow bent, at a height and angle of the person's choosing.
+    """
+    yaw = np.radians(rng.normal(0.0, LEVEL_YAW_STD_DEG))
+    tilt_axis = rng.uniform(0.0, 2 * np.pi)
+    tilt = np.radians(rng.uniform(0.0, LEVEL_TILT_MAX_DEG))
+    device = rot_z(yaw) @ rot_z(tilt_axis) @ rot_x(tilt) @ rot_z(-tilt_axis) @ LEVEL_DEVICE
+    lower = device @ subject.mount.T
+    forearm = lower[:, 0]
+    while True:
+        azimuth, elevation = np.radians([rng.normal(10.0, 8.0), rng.normal(-55.0, 6.0)])
+        upper_dir = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
+        wrist = subject.upper_arm_m * upper_dir + subject.lower_arm_m * forearm
+        if upper_dir @ forearm < 0.5 and not _inside_body(wrist) and wrist[0] > 0.14:
+            break
+    # The upper arm's direction fixes the elbow flexion; its roll follows from the forearm's.
+    flexion = np.arccos(np.clip(upper_dir @ forearm, -1.0, 1.0))
+    local = lower.T @ upper_dir
+    twist = np.arctan2(-local[1], -local[2])
+    upper = lower @ rot_x(-twist) @ rot_y(flexion)
+    return joints_from_rotations(upper, lower)
+
+
+def add_level_calibration(builder: MotionBuilder, rng: np.random.Generator) -> float:
+    """The current app's calibration; returns the time the person switches the stream on.
+
+    The person raises the forearm into :func:`level_hold_joints`, holds it until the watch shows
+    "Posture Good" (and a little longer), then taps "Stream IMU" with the other hand, which nudges
+    the wrist (a dip of a few degrees that it recovers from), and keeps the pose a moment before
+    moving on. The app averages the last 100 ms of level hold before the tap (see
+    :func:`watchdemo.pose.sensors.apply_level_calibration`).
+    """
+    speed = builder.subject.speed
+    builder.hold(rng.uniform(0.8, 1.5), Phase.IDLE)
+    hold = level_hold_joints(builder.subject, rng)
+    builder.move_joints(hold, rng.uniform(1.0, 1.5) / speed, Phase.TRANSITION)
+    builder.hold(rng.uniform(1.0, 2.5), Phase.CALIB_LEVEL)
+    tap = builder.seconds
+    nudge = hold + np.radians([0.0, rng.normal(0.0, 1.0), 0.0, rng.uniform(1.0, 5.0), rng.normal(0.0, 2.0)])
+    builder.move_joints(nudge, rng.uniform(0.08, 0.15), Phase.CALIB_LEVEL)
+    builder.move_joints(hold + 0.3 * (nudge - hold), rng.uniform(0.15, 0.3), Phase.CALIB_LEVEL)
+    builder.hold(rng.uniform(0.1, 0.6), Phase.CALIB_LEVEL)
+    return tap
 
 
 def natural_swivel(wrist: np.ndarray, subject: Subject, rng: np.random.Generator) -> float:

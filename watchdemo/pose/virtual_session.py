@@ -17,15 +17,24 @@ import numpy as np
 
 from watchdemo.demos.placement import DEFAULT_PLACEMENT, Placement
 from watchdemo.pose.rotations import matrix_to_quat
-from watchdemo.pose.sensors import MIRROR, simulate_watch
+from watchdemo.pose.calibration import CONVENTIONS
+from watchdemo.pose.sensors import (
+    MIRROR,
+    UNCALIBRATED_FORWARD,
+    WatchStream,
+    apply_level_calibration,
+    apply_two_step_calibration,
+    simulate_watch,
+)
 from watchdemo.pose.virtual_human import (
     FUNCTIONAL_SHARE,
     RELAXED,
     MotionBuilder,
     Phase,
     Subject,
-    add_calibration,
+    add_level_calibration,
     add_placement,
+    add_two_step_calibration,
     add_random_motion,
     sample_subject,
 )
@@ -45,6 +54,7 @@ class VirtualSession:
     truth: dict[str, np.ndarray]
     events: list[dict[str, Any]]
     goals_world: np.ndarray  #: (G, 3) the goals demonstrated, in order (empty for random motion)
+    app_version: str = "current"  #: the app release's calibration convention, one of ``CONVENTIONS``
 
     def recording_metadata(self) -> dict[str, Any]:
         """The ``session`` metadata a recording of this session carries (what ``watchdemo record`` is told)."""
@@ -52,6 +62,7 @@ class VirtualSession:
             "upper_arm_m": self.subject.upper_arm_m,
             "lower_arm_m": self.subject.lower_arm_m,
             "handedness": self.subject.wrist,
+            "app_version": self.app_version,
             "placement": self.placement.to_dict(),
         }
 
@@ -124,6 +135,7 @@ def make_session(
     subject: Subject | None = None,
     functional_share: float = FUNCTIONAL_SHARE,
     wrist: str | None = None,
+    app_version: str = "current",
 ) -> VirtualSession:
     """Simulate one session.
 
@@ -134,23 +146,31 @@ def make_session(
         seconds: length of the random motion (``task="random"``; default 60 s).
         placement: where the person stands in the env world.
         seed: seeds the subject (unless given), the motion and the sensor noise.
-        calibrate: start with the app's two-step calibration.
-        send_calibration: whether the datagrams carry the calibration (fields 23..27) after it.
+        calibrate: start with the app's calibration: the current app's level hold across the body,
+            after which it streams, or the older releases' two steps (see ``app_version``).
+        send_calibration: whether the datagrams carry the calibration (fields 23..27).
         start_clock: the watch's wall-clock time at the first datagram (default: now).
         subject: a specific subject instead of a random one.
         functional_share: ``task="random"``: the share of moves to the everyday working space in
             front of the body; 0 spreads the hand uniformly over the reachable space (a harder test).
         wrist: ``"left"`` or ``"right"``: the wrist the watch is on (default: the subject's, left).
+        app_version: ``"current"``: the app users install today, which streams from the end of its
+            level hold; ``"older"``: the older releases, whose stream starts before their two-step
+            calibration and carries it from its end on.
     """
     if wrist not in (None, "left", "right"):
         raise ValueError(f"wrist must be 'left' or 'right', got {wrist!r}")
+    if app_version not in CONVENTIONS:
+        raise ValueError(f"app_version must be one of {', '.join(CONVENTIONS)}, got {app_version!r}")
     rng = np.random.default_rng(seed)
     subject = subject or sample_subject(rng)
     if wrist is not None:
         subject = dataclasses.replace(subject, wrist=wrist)
     builder = MotionBuilder(subject, rng, RELAXED)
-    if calibrate:
-        add_calibration(builder, rng)
+    level_hold = calibrate and app_version == "current"
+    stream_start_s = add_level_calibration(builder, rng) if level_hold else 0.0
+    if calibrate and not level_hold:
+        add_two_step_calibration(builder, rng)
     if task == "random":
         add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds), functional_share)
         goals = np.zeros((0, 3))
@@ -161,9 +181,16 @@ def make_session(
         raise ValueError(f"unknown task {task!r}: use 'random' or 'shelf'")
     builder.hold(1.0, Phase.REST if task == "shelf" else Phase.RANDOM)
     motion = builder.build()
-    stream = simulate_watch(
-        motion, subject, rng, start_clock or datetime.datetime.now(), send_calibration=send_calibration
-    )
+    clock = (start_clock or datetime.datetime.now()) - datetime.timedelta(seconds=stream_start_s)
+    stream = simulate_watch(motion, subject, rng, clock)
+    if level_hold:
+        first = apply_level_calibration(stream.fields, stream.send_time_s, stream_start_s)
+        stream = _streamed_from(stream, first, stream_start_s)
+    elif calibrate:
+        apply_two_step_calibration(stream.fields, motion.phase[stream.sample_index])
+    if not send_calibration:
+        stream.fields[:, 23:27] = UNCALIBRATED_FORWARD
+        stream.fields[:, 27] = 0.0
     index = stream.sample_index
     elbow_at, wrist_at = motion.positions(subject)
     upper, lower = motion.upper, motion.lower
@@ -188,7 +215,18 @@ def make_session(
         truth=truth,
         events=_demo_events(truth, goals),
         goals_world=goals,
+        app_version=app_version,
     )
+
+
+def _streamed_from(stream: WatchStream, first: int, start_s: float) -> WatchStream:
+    """What the app sends once the stream is switched on at ``start_s``: rows from ``first`` on.
+
+    Times count from the switch; the first message's ``dt`` is 1.0, as the app sends it.
+    """
+    fields = stream.fields[first:].copy()
+    fields[0, 0] = 1.0
+    return WatchStream(fields=fields, send_time_s=stream.send_time_s[first:] - start_s, sample_index=stream.sample_index[first:])
 
 
 def _shelf_goals(goals_world: np.ndarray | None) -> np.ndarray:
