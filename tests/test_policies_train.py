@@ -1,8 +1,8 @@
 """Training runs end to end with real components: the MuJoCo env, imitation's GAIL and BC, SB3 PPO.
 
 Budgets are tiny (two rounds of 2 envs x 40 steps): these tests check that runs train, save,
-load with plain ``PPO.load``, checkpoint and resume, not how well they place cubes (that is
-``experiments/learning_task.py``'s job).
+load (as tensors and JSON, ``tests/test_run_files.py`` tests that format), checkpoint and resume,
+not how well they place cubes (that is ``experiments/learning_task.py``'s job).
 """
 
 from __future__ import annotations
@@ -11,12 +11,12 @@ import json
 
 import numpy as np
 import pytest
-from stable_baselines3 import PPO
 
 from watchdemo.errors import UserError
 from watchdemo.policies import runs
 from watchdemo.policies.config import TrainConfig
 from watchdemo.policies.demos import load_demonstrations
+from watchdemo.policies.serialization import load_policy
 from watchdemo.policies.train import train
 
 TINY = {"n_envs": 2, "n_steps": 40, "batch_size": 40, "timesteps": 160, "checkpoint_every": 80, "bc_epochs": 2,
@@ -28,17 +28,16 @@ def scripted_demos():
     return load_demonstrations("scripted")
 
 
-def test_gail_run_saves_a_plain_ppo_policy_its_config_and_the_demos_hash(tmp_path, scripted_demos):
+def test_gail_run_saves_its_policy_its_config_and_the_demos_hash(tmp_path, scripted_demos):
     config = TrainConfig(algo="gail", normalize=True, **TINY)
     summary = train(config, scripted_demos, tmp_path / "run")
     saved = json.loads((tmp_path / "run" / runs.CONFIG).read_text())
     assert saved["config"] == config.to_dict()
     assert saved["demos"] == {"source": "scripted", "count": 6, "sha256": scripted_demos.digest}
     assert summary["timesteps"] == 160 and summary["demos_used"] > 6  # shift relabelling added copies
-    model = PPO.load(tmp_path / "run" / runs.POLICY)
-    action, _ = model.predict(np.zeros(17, dtype=np.float32), deterministic=True)
+    action, _ = load_policy(tmp_path / "run").predict(np.zeros(17, dtype=np.float32), deterministic=True)
     assert action.shape == (4,)
-    for name in (runs.NORMALIZER, runs.DISCRIMINATOR, runs.SUMMARY):
+    for name in (runs.OPTIMIZER, runs.NORMALIZER, runs.DISCRIMINATOR, runs.SUMMARY):
         assert (tmp_path / "run" / name).is_file()
     assert list((tmp_path / "run" / runs.TENSORBOARD).glob("events.out.tfevents.*"))
 
@@ -48,11 +47,11 @@ def test_gail_resumes_from_its_checkpoint_and_trains_on(tmp_path, scripted_demos
     train(TrainConfig(algo="gail", **TINY), scripted_demos, run)
     progress = json.loads((run / runs.CHECKPOINT / runs.PROGRESS).read_text())
     assert progress["timesteps"] == 160
-    first = PPO.load(run / runs.POLICY).policy.state_dict()
+    first = load_policy(run).state_dict()
     summary = train(TrainConfig(), scripted_demos, run, resume=True, timesteps=320)
     assert summary["timesteps"] == 320
     assert runs.run_config(run).timesteps == 320 and runs.run_config(run).n_envs == 2  # its own settings
-    after = PPO.load(run / runs.POLICY).policy.state_dict()
+    after = load_policy(run).state_dict()
     assert any(not np.allclose(first[k], after[k]) for k in first)
 
 
@@ -71,10 +70,10 @@ def test_bc_learns_the_demos_actions(tmp_path, scripted_demos):
     errors = []
     for name, config in (("few", untrained), ("many", trained)):
         train(config, scripted_demos, tmp_path / name)
-        model = PPO.load(tmp_path / name / runs.POLICY)
+        policy = load_policy(tmp_path / name)
         obs = np.concatenate([t.obs[:-1] for t in scripted_demos.trajectories])
         acts = np.concatenate([t.acts for t in scripted_demos.trajectories])
-        predicted, _ = model.predict(obs, deterministic=True)
+        predicted, _ = policy.predict(obs, deterministic=True)
         errors.append(np.abs(predicted - acts).mean())
     assert errors[1] < 0.6 * errors[0]
 

@@ -1,4 +1,4 @@
-"""Subcommands of the policies stage: ``train``, ``eval`` and ``quickstart``.
+"""Subcommands of the policies stage: ``train``, ``eval``, ``convert`` and ``quickstart``.
 
 Nothing heavy is imported here: torch, MuJoCo and imitation load inside the handlers.
 """
@@ -22,9 +22,10 @@ _CONFIG_OPTIONS = (
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``train``, ``eval`` and ``quickstart`` to ``subparsers``."""
+    """Add ``train``, ``eval``, ``convert`` and ``quickstart`` to ``subparsers``."""
     _register_train(subparsers)
     _register_eval(subparsers)
+    _register_convert(subparsers)
     _register_quickstart(subparsers)
 
 
@@ -45,10 +46,11 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Train a policy that places the cube at any shelf goal. --algo gail (default) is GAIL with a "
             "PPO generator; bc is behaviour cloning; ppo is PPO on the dense task term alone (no demos); "
-            "scripted saves the via-point expert as a run. The run folder gets the policy (policy.zip, "
-            "loadable with stable_baselines3.PPO.load), config.json (every setting and the demos' hash), "
-            "checkpoints and TensorBoard logs (tensorboard --logdir RUN/tb). Unset options take the "
-            "defaults of watchdemo.policies.config.TrainConfig."
+            "scripted saves the via-point expert as a run. The run folder gets the policy as tensors and "
+            "JSON, no pickle, so loading it runs no code (policy.pt: the SB3 policy's state dict; "
+            "policy.json: how to rebuild it; normalizer.json: the observation statistics), config.json "
+            "(every setting and the demos' hash), checkpoints and TensorBoard logs (tensorboard --logdir "
+            "RUN/tb). Unset options take the defaults of watchdemo.policies.config.TrainConfig."
         ),
     )
     parser.add_argument("--demos", help="demos folder from 'watchdemo demos build', or a built-in set: "
@@ -117,7 +119,9 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Run a policy once per goal and report the success rate (placed within 2 cm, at rest, without "
             "striking the shelf), placement error (median and mean), collision rate, path length, jerk and "
-            "the DTW distance (cm) of its tool paths to the virtual human's own paths to the same goals."
+            "the DTW distance (cm) of its tool paths to the virtual human's own paths to the same goals. "
+            "The run is read from tensors and JSON only, never unpickled; runs saved by older versions "
+            "(policy.zip, vecnormalize.pkl) are refused: convert your own with 'watchdemo convert RUN'."
         ),
     )
     parser.add_argument("--policy", required=True, type=Path, help="run folder from 'watchdemo train'")
@@ -194,6 +198,36 @@ def write_plots(evaluation, folder: Path, demos: list) -> list[Path]:
         paths_figure(evaluation, demo_tool_paths(demos), folder / "paths.png"),
         errors_figure(evaluation, folder / "errors.png"),
     ]
+
+
+def _register_convert(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "convert",
+        help="rewrite a run from an older watchdemo (policy.zip, vecnormalize.pkl) as tensors and JSON; "
+        "it unpickles, so only for your own runs",
+        description=(
+            "Read the pickle files an older watchdemo saved in a run folder and its checkpoint (policy.zip, "
+            "vecnormalize.pkl) and write the tensors and JSON that eval and train --resume load now "
+            "(policy.pt, policy.json, optimizer.pt, normalizer.json) next to them. Unpickling runs whatever "
+            "code a crafted file holds: this is the one command that does it, so convert only runs you "
+            "trained yourself. Anyone else's run: ask them for a new one, or retrain it."
+        ),
+    )
+    parser.add_argument("run", type=Path, metavar="RUN", help="your own run folder from an older 'watchdemo train'")
+    parser.set_defaults(func=_convert)
+
+
+def _convert(args: argparse.Namespace) -> int:
+    from watchdemo.policies.convert import convert_run
+
+    from watchdemo.policies import runs
+
+    print(f"unpickling the old files of {args.run}: unpickling runs code, so do this only with runs you made yourself")
+    for folder in convert_run(args.run):
+        written = [runs.POLICY, runs.POLICY_SPEC, runs.OPTIMIZER] + ([runs.NORMALIZER] if (folder / runs.NORMALIZER).is_file() else [])
+        print(f"converted {folder}: wrote {', '.join(written)}")
+    print(f"eval and train --resume read the new files; {runs.PICKLED_POLICY} and {runs.PICKLED_NORMALIZER} can be deleted")
+    return 0
 
 
 def _register_quickstart(subparsers: argparse._SubParsersAction) -> None:

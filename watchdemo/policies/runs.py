@@ -1,14 +1,23 @@
 """The run folder: what ``watchdemo train`` writes and ``watchdemo eval`` reads.
 
-A run folder ``RUN`` holds:
+Nothing in a run folder is pickle, so loading a run (even one from someone else) never runs code:
+weights are plain state dicts read with ``torch.load(weights_only=True)`` and everything else is
+JSON (the format is :mod:`watchdemo.policies.serialization`'s). A run folder ``RUN`` holds:
 
 * ``config.json``: the full :class:`TrainConfig`, plus the demos' source, count and SHA-256;
-* ``policy.zip``: the policy, loadable with plain ``stable_baselines3.PPO.load`` (BC policies are
-  saved as a PPO model too, so every learned run loads the same way; none for ``scripted``);
-* ``vecnormalize.pkl``: the observation statistics, when ``normalize`` is on (SB3 ``VecNormalize``);
-* ``discriminator.pt``: the GAIL discriminator's weights;
+* ``policy.pt`` and ``policy.json``: the SB3 policy's weights (a state dict), and its class,
+  constructor arguments (net_arch, activation, ...) and spaces, to rebuild it (BC policies are PPO
+  policies too, so every learned run loads the same way; none for ``scripted``);
+* ``optimizer.pt``: the state dict of the policy's Adam optimiser, for ``--resume``;
+* ``normalizer.json``: the observation statistics (mean, var, count, clip_obs, epsilon), when
+  ``normalize`` is on;
+* ``discriminator.pt``: the GAIL discriminator's state dict;
 * ``checkpoint/``: the latest checkpoint (the same files and ``progress.json``), for ``--resume``;
 * ``tb/``: TensorBoard logs; ``train.json``: how the training went (steps, seconds).
+
+Runs from older watchdemo versions hold ``policy.zip`` (SB3's format, which pickles) and
+``vecnormalize.pkl`` instead; they are refused, with a pointer to ``watchdemo convert RUN``
+(:mod:`watchdemo.policies.convert`), the one command that reads them, meant for one's own runs.
 """
 
 from __future__ import annotations
@@ -23,16 +32,36 @@ from watchdemo.errors import UserError
 from watchdemo.policies.config import TrainConfig
 
 CONFIG = "config.json"
-POLICY = "policy.zip"
-NORMALIZER = "vecnormalize.pkl"
+POLICY = "policy.pt"
+POLICY_SPEC = "policy.json"
+OPTIMIZER = "optimizer.pt"
+NORMALIZER = "normalizer.json"
 DISCRIMINATOR = "discriminator.pt"
 CHECKPOINT = "checkpoint"
 PROGRESS = "progress.json"
 SUMMARY = "train.json"
 TENSORBOARD = "tb"
+#: The pickle files of older runs: read by ``watchdemo convert`` alone.
+PICKLED_POLICY = "policy.zip"
+PICKLED_NORMALIZER = "vecnormalize.pkl"
 
 #: A controller maps the env's Dict observation to an action (as ``watchdemo.envs.controllers``).
 Controller = Callable[[dict[str, np.ndarray]], np.ndarray]
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    """The JSON object in ``path``.
+
+    Raises:
+        UserError: the file is missing, unreadable or not a JSON object.
+    """
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as error:  # ValueError: bad JSON, or bytes that are not text
+        raise UserError(f"cannot read {path}: {error}") from None
+    if not isinstance(data, dict):
+        raise UserError(f"cannot read {path}: it holds a JSON {type(data).__name__}, not an object")
+    return data
 
 
 def read_run(run: Path) -> dict[str, Any]:
@@ -44,10 +73,10 @@ def read_run(run: Path) -> dict[str, Any]:
     path = Path(run) / CONFIG
     if not path.is_file():
         raise UserError(f"{run} is not a training run (no {CONFIG}): make one with 'watchdemo train --out {run}'")
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        raise UserError(f"cannot read {path}: {error}") from None
+    saved = read_json(path)
+    if not isinstance(saved.get("config"), dict) or not isinstance(saved.get("demos"), dict):
+        raise UserError(f"{path} is not a run's config (no 'config' and 'demos' objects): retrain the run")
+    return saved
 
 
 def run_config(run: Path) -> TrainConfig:
@@ -55,11 +84,26 @@ def run_config(run: Path) -> TrainConfig:
     return TrainConfig.from_dict(read_run(run)["config"])
 
 
-class SB3Controller:
-    """A saved SB3 policy as a controller: flatten the Dict observation, normalise it, act deterministically."""
+def refuse_pickled(run: Path, folder: Path) -> None:
+    """Refuse ``folder`` (``run`` or its checkpoint) if it holds an older run's pickle files and not ours.
 
-    def __init__(self, model: Any, dict_space: Any, normalizer: Any = None) -> None:
-        self.model = model
+    Raises:
+        UserError: ``folder`` has ``policy.zip`` or ``vecnormalize.pkl`` but no ``policy.pt``.
+    """
+    pickled = [name for name in (PICKLED_POLICY, PICKLED_NORMALIZER) if (folder / name).is_file()]
+    if pickled and not (folder / POLICY).is_file():
+        raise UserError(
+            f"{run} was saved by an older watchdemo as pickle ({', '.join(pickled)}), which is never loaded because "
+            f"unpickling can run code: retrain it with 'watchdemo train', or if the run is your own, convert it "
+            f"with 'watchdemo convert {run}'"
+        )
+
+
+class SB3Controller:
+    """An SB3 policy as a controller: flatten the Dict observation, normalise it, act deterministically."""
+
+    def __init__(self, policy: Any, dict_space: Any, normalizer: Any = None) -> None:
+        self.policy = policy
         self.dict_space = dict_space
         self.normalizer = normalizer
 
@@ -69,37 +113,33 @@ class SB3Controller:
         flat = flatten(self.dict_space, obs)[None]
         if self.normalizer is not None:
             flat = self.normalizer.normalize_obs(flat)
-        action, _ = self.model.predict(flat, deterministic=True)
+        action, _ = self.policy.predict(flat, deterministic=True)
         return action[0]
 
 
-def load_normalizer(path: Path) -> Any:
-    """Saved ``VecNormalize`` statistics, frozen for evaluation."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from watchdemo.envs import make_env
-
-    normalizer = VecNormalize.load(str(path), DummyVecEnv([lambda: make_env(flatten=True)]))
-    normalizer.training = False
-    return normalizer
-
-
 def load_controller(run: Path, env: Any) -> Controller:
-    """The policy of ``run`` as a controller for the Dict-observation ``env``.
+    """The policy of ``run`` as a controller for the Dict-observation ``env``, rebuilt from tensors and JSON.
 
     Raises:
-        UserError: the run is unfinished or its files are missing.
+        UserError: the run is unfinished, holds an older run's pickle files, or its files are
+            missing, unreadable or not what ``watchdemo train`` writes.
     """
+    run = Path(run)
     config = run_config(run)
     if config.algo == "scripted":
         from watchdemo.envs.controllers import via_point_controller
 
         return via_point_controller(env)
-    policy = Path(run) / POLICY
-    if not policy.is_file():
+    refuse_pickled(run, run)
+    if not (run / POLICY).is_file():
         raise UserError(f"{run} has no {POLICY} yet: finish it with 'watchdemo train --resume --out {run}'")
-    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
-    model = PPO.load(str(policy), device="cpu")
-    normalizer = load_normalizer(Path(run) / NORMALIZER) if config.normalize else None
-    return SB3Controller(model, env.unwrapped.observation_space, normalizer)
+    from watchdemo.envs import make_env
+    from watchdemo.policies import serialization
+
+    policy = serialization.load_policy(run)
+    normalizer = None
+    if config.normalize:
+        normalizer = serialization.load_normalizer(run, DummyVecEnv([lambda: make_env(flatten=True)]), training=False)
+    return SB3Controller(policy, env.unwrapped.observation_space, normalizer)

@@ -4,13 +4,14 @@ Read :func:`train` top to bottom: make the run folder, relabel the demos, make t
 resume) the PPO model, optionally warm-start it by behaviour cloning, then run the chosen learner,
 checkpointing as it goes. Everything is ``imitation`` and Stable-Baselines3 machinery: GAIL with a
 ``BasicRewardNet`` discriminator and a PPO generator, ``bc.BC``, ``RewardVecEnvWrapper``,
-``VecNormalize``, SB3 callbacks. The run folder's layout is in :mod:`watchdemo.policies.runs`.
+``VecNormalize``, SB3 callbacks. Only what goes to disk is not SB3's: runs are saved and resumed as
+tensors and JSON (:mod:`watchdemo.policies.serialization`), never pickle. The run folder's layout is
+in :mod:`watchdemo.policies.runs`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 from watchdemo.errors import UserError
-from watchdemo.policies import runs
+from watchdemo.policies import runs, serialization
 from watchdemo.policies.augment import relabel
 from watchdemo.policies.config import TrainConfig, save_json
 from watchdemo.policies.demos import Demonstrations
@@ -67,11 +68,9 @@ def new_model(config: TrainConfig, env: VecEnv, tensorboard: Path) -> PPO:
 
 
 def normalizer_for(env: VecEnv, demos: list, saved: Path | None) -> VecNormalize:
-    """``VecNormalize`` of observations only, with saved statistics or ones first taken from the demos."""
+    """``VecNormalize`` of observations only, with the statistics saved in folder ``saved`` or ones first taken from the demos."""
     if saved is not None:
-        normalizer = VecNormalize.load(str(saved), env)
-        normalizer.training = True
-        return normalizer
+        return serialization.load_normalizer(saved, env, training=True)
     normalizer = VecNormalize(env, norm_obs=True, norm_reward=False)
     if demos:
         normalizer.obs_rms.update(np.concatenate([t.obs for t in demos]))
@@ -130,10 +129,10 @@ class CheckpointCallback(BaseCallback):
 
 
 def save_artifacts(folder: Path, model: PPO, normalizer: VecNormalize | None, reward_net: Any = None) -> None:
-    """Write the policy, the normaliser statistics and the discriminator weights into ``folder``."""
-    model.save(folder / runs.POLICY)
+    """Write the policy (and its optimiser), the normaliser statistics and the discriminator weights into ``folder``."""
     if normalizer is not None:
-        normalizer.save(str(folder / runs.NORMALIZER))
+        serialization.save_normalizer(folder, normalizer)
+    serialization.save_policy(folder, model.policy)
     if reward_net is not None:
         th.save(reward_net.state_dict(), folder / runs.DISCRIMINATOR)
 
@@ -159,7 +158,9 @@ def prepare_run(
         if config.algo not in ("gail", "ppo"):
             raise UserError(f"--resume applies to gail and ppo runs; {config.algo} runs train in one go")
         progress = out / runs.CHECKPOINT / runs.PROGRESS
-        done = json.loads(progress.read_text())["timesteps"] if progress.is_file() else 0
+        done = runs.read_json(progress)["timesteps"] if progress.is_file() else 0
+        if done:
+            runs.refuse_pickled(out, out / runs.CHECKPOINT)
         save_json(out / runs.CONFIG, {**saved, "config": config.to_dict()})
         return config, done
     if (out / runs.CONFIG).exists():
@@ -201,10 +202,11 @@ def train(
 
     venv = make_venv(config)
     checkpoint = out / runs.CHECKPOINT
-    if done:
-        model = PPO.load(checkpoint / runs.POLICY, env=venv, device="cpu")
-    else:
-        model = new_model(config, venv, out / runs.TENSORBOARD)
+    model = new_model(config, venv, out / runs.TENSORBOARD)
+    if done:  # the checkpoint's weights and optimiser state into a model built from the run's config
+        serialization.load_weights(model.policy, checkpoint / runs.POLICY)
+        serialization.load_weights(model.policy.optimizer, checkpoint / runs.OPTIMIZER)
+        model.num_timesteps = done
 
     # The env the policy acts in: GAIL's (discriminator reward, plus the task term), PPO's (the
     # task term alone) or the plain one (BC), then optionally normalised. The discriminator and the
@@ -217,7 +219,7 @@ def train(
             normalize_input_layer=RunningNorm if config.normalize else None,
         )
         if done:
-            reward_net.load_state_dict(th.load(checkpoint / runs.DISCRIMINATOR))
+            serialization.load_weights(reward_net, checkpoint / runs.DISCRIMINATOR)
         gail = TaskTermGAIL(
             demonstrations=trajectories,
             demo_batch_size=min(config.demo_batch_size, sum(len(t) for t in trajectories)),
@@ -241,7 +243,7 @@ def train(
         policy_env = OutcomeTerms(policy_env, config.collision_penalty, config.success_bonus)
     normalizer = None
     if config.normalize:
-        normalizer = normalizer_for(policy_env, trajectories, checkpoint / runs.NORMALIZER if done else None)
+        normalizer = normalizer_for(policy_env, trajectories, checkpoint if done else None)
         policy_env = normalizer
     model.set_env(policy_env)
 
