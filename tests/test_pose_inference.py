@@ -10,9 +10,9 @@ from watchdemo.errors import UserError
 from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.evaluation import dataset_errors
 from watchdemo.pose.inference import PosePredictor, multimodal
-from watchdemo.pose.sensors import simulate_watch
+from watchdemo.pose.sensors import apply_level_calibration, simulate_watch
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
-from watchdemo.pose.virtual_human import RELAXED, MotionBuilder, Phase, add_calibration, sample_subject
+from watchdemo.pose.virtual_human import RELAXED, MotionBuilder, Phase, add_level_calibration, sample_subject
 from watchdemo.pose.virtual_session import make_session
 
 torch.set_num_threads(1)
@@ -78,11 +78,12 @@ def _held_pose_fields(joints_deg, seed: int):
     rng = np.random.default_rng(seed)
     subject = sample_subject(rng)
     builder = MotionBuilder(subject, rng, RELAXED)
-    add_calibration(builder, rng)
+    stream_start_s = add_level_calibration(builder, rng)
     builder.move_joints(np.radians(joints_deg), 1.5, Phase.TRANSITION)
     builder.hold(3.0, Phase.RANDOM)
     stream = simulate_watch(builder.build(), subject, rng, datetime.datetime(2024, 1, 1))
-    return stream.fields, subject
+    first = apply_level_calibration(stream.fields, stream.send_time_s, stream_start_s)
+    return stream.fields[first:], subject
 
 
 def test_an_ambiguous_pose_has_a_larger_spread_than_an_unambiguous_one(predictor):

@@ -72,19 +72,30 @@ def test_truth_respects_arm_lengths(random_session):
     np.testing.assert_allclose(wrist, truth["wrist"], atol=1e-9)
 
 
-def test_calibration_fields_give_heading_and_chest_pressure(random_session):
-    fields = random_session.fields.astype(float)
-    phase = random_session.truth["phase"]
+def test_older_calibration_fields_give_heading_and_chest_pressure():
+    session = make_session(task="random", seconds=20, seed=3, app_version="older")
+    fields = session.fields.astype(float)
+    phase = session.truth["phase"]
     after = np.flatnonzero(phase == PHASES["calib_forward"])[-1] + 1
     assert np.all(fields[:after, 23:27] == [1, 0, 0, 0]) and np.all(fields[:after, 27] == 0)
     estimated = heading(quat_to_matrix(fields[after, 23:27]))
-    error = np.angle(np.exp(1j * (estimated - random_session.subject.heading_rad)))
+    error = np.angle(np.exp(1j * (estimated - session.subject.heading_rad)))
     assert abs(np.degrees(error)) < 15  # people point only roughly forward
     chest = phase == PHASES["calib_chest"]
     np.testing.assert_allclose(fields[after, 27], fields[chest, 19].mean(), atol=0.03)
     # Pressure falls with height: the relative pressure tracks the wrist's height.
     relative = fields[after:, 19] - fields[after:, 27]
-    assert np.corrcoef(relative, random_session.truth["wrist"][after:, 2])[0, 1] < -0.5
+    assert np.corrcoef(relative, session.truth["wrist"][after:, 2])[0, 1] < -0.5
+
+
+def test_current_calibration_fields_are_the_last_level_window_before_the_stream(random_session):
+    fields = random_session.fields.astype(float)
+    # Held level across the body: device y (the quaternion's second column) faces forward.
+    estimated = heading(quat_to_matrix(fields[0, 23:27]), axis=1)
+    error = np.angle(np.exp(1j * (estimated - random_session.subject.heading_rad)))
+    assert abs(np.degrees(error)) < 20  # people hold it only roughly parallel to the hip
+    assert quat_to_matrix(fields[0, 23:27])[2, 2] > np.cos(np.radians(6.4))  # gravity z >= 9.75 m/s2
+    assert abs(fields[0, 27] - fields[:5, 19].mean()) < 0.05
 
 
 def test_uncalibrated_app_sends_defaults():

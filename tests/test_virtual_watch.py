@@ -131,7 +131,9 @@ def test_sensor_statistics_look_like_real_recordings():
     dt = column("dt")[column("dt") < 1.0]
     assert 0.009 < dt.mean() < 0.015 and 0.005 < dt.std() < 0.013  # real: mean 0.012 s, std 0.009 s
     for axis in "xyz":
-        assert 1.0 < column(f"gyro_{axis}").std() < 2.2  # real: 1.4 .. 1.8 rad/s
+        # Real: 1.4 .. 1.8 rad/s. Streams now start at the end of the calibration, without the older
+        # releases' ten still seconds, and the virtual people move more than the recorded ones.
+        assert 1.0 < column(f"gyro_{axis}").std() < 2.5
         assert 1.7 < column(f"lacc_{axis}").std() < 3.6  # real: 2.3 .. 2.8 m/s^2
         assert 2.8 < column(f"grav_{axis}").std() < 5.6  # real: 3.7 .. 4.7 m/s^2
     gravity = fields[:, 20:23].astype(float)

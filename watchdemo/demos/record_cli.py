@@ -71,6 +71,16 @@ probability = _number(float, 0.0, 0.99, "a loss probability in [0, 0.99]")
 arm_length = _number(float, 0.05, 1.0, "an arm segment length in metres (0.05..1)")
 
 
+#: ``--app-version`` of ``record`` and ``watch``: which calibration the watch app performs.
+APP_VERSION_OPTION = dict(
+    choices=("current", "older"),
+    default="current",
+    help="the watch app's release: 'current' (the one to install today: a level hold across the body before "
+         "streaming) or 'older' (chest height, then arm stretched forward); stored in the session metadata, it "
+         "tells the pose stages how to read the calibration (default: %(default)s)",
+)
+
+
 def add_placement_options(parser: argparse.ArgumentParser) -> None:
     """Options that say where the person stood in the env world frame (see :class:`Placement`)."""
     group = parser.add_argument_group("placement in the robot's world (metres, env world frame)")
@@ -124,7 +134,7 @@ def _register_record(subparsers: argparse._SubParsersAction) -> None:
         default="left",
         help="the wrist the watch is worn on (default: %(default)s; the pose model is made for the left wrist)",
     )
-    subject.add_argument("--app-version", default="0.4.x", help="version of the watch app (default: %(default)s)")
+    subject.add_argument("--app-version", **APP_VERSION_OPTION)
     add_placement_options(parser)
     parser.set_defaults(func=_record)
 
@@ -173,7 +183,8 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
         help="the virtual watch: stream a simulated arm over UDP like the real app",
         description=(
             "Simulate a person wearing the watch (on the left wrist unless --wrist right) and stream the app's "
-            "datagrams over UDP in real time: a calibration phase first, then natural random arm motion (--motion random) or "
+            "datagrams over UDP in real time: from the end of the app's calibration (a level hold across the body; "
+            "--app-version older: chest height, then arm forward), natural random arm motion (--motion random) or "
             "reach-and-place movements to shelf goals (--goal X,Y,Z, repeatable, or --goals demo for the six "
             "demo goals), resting still between them."
         ),
@@ -203,6 +214,7 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--audio-port", type=port_number, default=AUDIO_PORT, metavar="PORT",
                         help="audio port on the --to host (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--app-version", **APP_VERSION_OPTION)
     add_placement_options(parser)
     parser.set_defaults(func=_watch)
 
@@ -244,6 +256,7 @@ def _watch(args: argparse.Namespace) -> int:
         placement=placement_from_args(args),
         seed=args.seed,
         wrist=args.wrist,
+        app_version=args.app_version,
     )
     if args.truth is not None:
         try:

@@ -394,8 +394,9 @@ LEVEL_DEVICE = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 #: How far from "parallel to the hip" people hold the forearm (yaw, degrees, standard deviation).
 LEVEL_YAW_STD_DEG = 6.0
 #: How far from level people hold the watch: within the app's threshold (gravity z >= 9.75 m/s^2,
-#: 6.3 degrees), since the app waits until it is; degrees, the most a subject settles at.
-LEVEL_TILT_MAX_DEG = 4.5
+#: 6.3 degrees), since the app waits until it is; degrees, the most a subject settles at (sway and
+#: the gravity sensor's noise come on top).
+LEVEL_TILT_MAX_DEG = 3.5
 
 
 def level_hold_joints(subject: Subject, rng: np.random.Generator) -> np.ndarray:

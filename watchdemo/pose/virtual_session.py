@@ -39,6 +39,9 @@ from watchdemo.pose.virtual_human import (
     sample_subject,
 )
 
+#: How many times a virtual person holds the watch level before giving up (the app takes nearly
+#: every first hold; a person at the edge of its gravity threshold needs another).
+MAX_LEVEL_ATTEMPTS = 10
 #: Phase codes of ``truth["phase"]``, by name.
 PHASES = {phase.name.lower(): int(phase) for phase in Phase}
 
@@ -166,27 +169,38 @@ def make_session(
     subject = subject or sample_subject(rng)
     if wrist is not None:
         subject = dataclasses.replace(subject, wrist=wrist)
-    builder = MotionBuilder(subject, rng, RELAXED)
     level_hold = calibrate and app_version == "current"
-    stream_start_s = add_level_calibration(builder, rng) if level_hold else 0.0
-    if calibrate and not level_hold:
-        add_two_step_calibration(builder, rng)
-    if task == "random":
-        add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds), functional_share)
-        goals = np.zeros((0, 3))
-    elif task == "shelf":
+    if task == "shelf":
         goals = _shelf_goals(goals_world)
-        _add_shelf_task(builder, rng, goals, placement)
+    elif task == "random":
+        goals = np.zeros((0, 3))
     else:
         raise ValueError(f"unknown task {task!r}: use 'random' or 'shelf'")
-    builder.hold(1.0, Phase.REST if task == "shelf" else Phase.RANDOM)
-    motion = builder.build()
-    clock = (start_clock or datetime.datetime.now()) - datetime.timedelta(seconds=stream_start_s)
-    stream = simulate_watch(motion, subject, rng, clock)
-    if level_hold:
-        first = apply_level_calibration(stream.fields, stream.send_time_s, stream_start_s)
+    # Someone whose hold the app does not take as level (the switch stays off) holds it again.
+    for attempt in range(MAX_LEVEL_ATTEMPTS):
+        builder = MotionBuilder(subject, rng, RELAXED)
+        stream_start_s = add_level_calibration(builder, rng) if level_hold else 0.0
+        if calibrate and not level_hold:
+            add_two_step_calibration(builder, rng)
+        if task == "random":
+            add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds), functional_share)
+        else:
+            _add_shelf_task(builder, rng, goals, placement)
+        builder.hold(1.0, Phase.REST if task == "shelf" else Phase.RANDOM)
+        motion = builder.build()
+        clock = (start_clock or datetime.datetime.now()) - datetime.timedelta(seconds=stream_start_s)
+        stream = simulate_watch(motion, subject, rng, clock)
+        if not level_hold:
+            break
+        try:
+            first = apply_level_calibration(stream.fields, stream.send_time_s, stream_start_s)
+        except ValueError:
+            if attempt == MAX_LEVEL_ATTEMPTS - 1:
+                raise
+            continue
         stream = _streamed_from(stream, first, stream_start_s)
-    elif calibrate:
+        break
+    if calibrate and not level_hold:
         apply_two_step_calibration(stream.fields, motion.phase[stream.sample_index])
     if not send_calibration:
         stream.fields[:, 23:27] = UNCALIBRATED_FORWARD
