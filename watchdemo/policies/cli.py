@@ -218,15 +218,16 @@ def _register_convert(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _convert(args: argparse.Namespace) -> int:
-    from watchdemo.policies.convert import convert_run
-
     from watchdemo.policies import runs
+    from watchdemo.policies.convert import convert_run
 
     print(f"unpickling the old files of {args.run}: unpickling runs code, so do this only with runs you made yourself")
     for folder in convert_run(args.run):
-        written = [runs.POLICY, runs.POLICY_SPEC, runs.OPTIMIZER] + ([runs.NORMALIZER] if (folder / runs.NORMALIZER).is_file() else [])
+        written = [runs.POLICY, runs.POLICY_SPEC, runs.OPTIMIZER]
+        written += [runs.NORMALIZER] if (folder / runs.NORMALIZER).is_file() else []
         print(f"converted {folder}: wrote {', '.join(written)}")
-    print(f"eval and train --resume read the new files; {runs.PICKLED_POLICY} and {runs.PICKLED_NORMALIZER} can be deleted")
+    print(f"eval and train --resume read the new files; {runs.PICKLED_POLICY} and {runs.PICKLED_NORMALIZER} "
+          "can be deleted")
     return 0
 
 

@@ -12,8 +12,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+from watchdemo.envs import make_env
 from watchdemo.errors import UserError
-from watchdemo.policies import runs
+from watchdemo.policies import runs, serialization
 
 
 def convert_run(run: Path) -> list[Path]:
@@ -23,12 +27,6 @@ def convert_run(run: Path) -> list[Path]:
     Raises:
         UserError: ``run`` is not a run folder, or has no ``policy.zip`` to convert.
     """
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from watchdemo.envs import make_env
-    from watchdemo.policies import serialization
-
     run = Path(run)
     runs.read_run(run)
     folders = [folder for folder in (run, run / runs.CHECKPOINT) if (folder / runs.PICKLED_POLICY).is_file()]
@@ -42,6 +40,5 @@ def convert_run(run: Path) -> list[Path]:
                 serialization.save_normalizer(folder, VecNormalize.load(str(pickled), venv))
             serialization.save_policy(folder, PPO.load(folder / runs.PICKLED_POLICY, device="cpu").policy)
         except Exception as error:  # a broken old file fails in any of pickle's, zip's and SB3's ways
-            message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-            raise UserError(f"cannot convert {folder}: {message}") from None
+            raise UserError(f"cannot convert {folder}: {serialization.one_line(error)}") from None
     return folders

@@ -47,7 +47,9 @@ def save_policy(folder: Path, policy: ActorCriticPolicy) -> None:
         "class": type(policy).__name__,
         "observation_space": _box_spec(arguments.pop("observation_space")),
         "action_space": _box_spec(arguments.pop("action_space")),
-        "arguments": {k: _class_name(v) if k in CLASS_ARGUMENTS else v for k, v in arguments.items() if k != "lr_schedule"},
+        "arguments": {
+            k: _class_name(v) if k in CLASS_ARGUMENTS else v for k, v in arguments.items() if k != "lr_schedule"
+        },
     }
     save_json(folder / runs.POLICY_SPEC, spec)
     th.save(policy.optimizer.state_dict(), folder / runs.OPTIMIZER)
@@ -68,7 +70,7 @@ def load_policy(folder: Path) -> ActorCriticPolicy:
             _box(spec["observation_space"]), _box(spec["action_space"]), lambda _: 0.0, **arguments
         )
     except (KeyError, TypeError, ValueError, AttributeError) as error:
-        raise UserError(f"{path} does not describe a policy watchdemo can rebuild ({error!r}): retrain the run") from None
+        raise UserError(f"{path} does not describe a policy watchdemo rebuilds ({error!r}): retrain the run") from None
     load_weights(policy, folder / runs.POLICY)
     policy.set_training_mode(False)
     return policy
@@ -79,7 +81,7 @@ def load_weights(target: Any, path: Path) -> None:
 
     Raises:
         UserError: the file is missing, not a plain state dict (a pickle that would run code is one
-            such file: it is refused unread), or does not fit ``target``.
+            such file: it is refused before any of it runs), or does not fit ``target``.
     """
     try:
         with warnings.catch_warnings():  # a crafted file's pickle protocol draws a warning before it is refused
@@ -92,8 +94,15 @@ def load_weights(target: Any, path: Path) -> None:
     try:
         target.load_state_dict(state)
     except (RuntimeError, KeyError, TypeError, ValueError, IndexError, AttributeError) as error:
-        first_line = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise UserError(f"{path} does not fit this {type(target).__name__} ({first_line}); retrain the run") from None
+        raise UserError(
+            f"{path} does not fit this {type(target).__name__} ({one_line(error)}); retrain the run"
+        ) from None
+
+
+def one_line(error: BaseException, limit: int = 200) -> str:
+    """``error``'s message on one line and cut to ``limit`` characters (torch's and SB3's run to many lines)."""
+    message = " ".join(str(error).split()) or type(error).__name__
+    return message if len(message) <= limit else message[: limit - 3] + "..."
 
 
 def save_normalizer(folder: Path, normalizer: VecNormalize) -> None:
@@ -120,8 +129,10 @@ def load_normalizer(folder: Path, venv: VecEnv, training: bool) -> VecNormalize:
     except (KeyError, TypeError, ValueError) as error:
         raise UserError(f"{path} is not a watchdemo normaliser ({error!r}): retrain the run") from None
     if mean.shape != shape or var.shape != shape:
-        raise UserError(f"{path} holds statistics of shape {mean.shape}, the env's observations are {shape}: retrain the run")
-    normalizer = VecNormalize(venv, training=training, norm_obs=True, norm_reward=False, clip_obs=clip_obs, epsilon=epsilon)
+        raise UserError(f"{path} holds statistics of shape {mean.shape}, the observations are {shape}: retrain the run")
+    normalizer = VecNormalize(
+        venv, training=training, norm_obs=True, norm_reward=False, clip_obs=clip_obs, epsilon=epsilon
+    )
     normalizer.obs_rms.mean, normalizer.obs_rms.var, normalizer.obs_rms.count = mean, var, count
     return normalizer
 

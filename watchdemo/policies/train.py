@@ -68,7 +68,7 @@ def new_model(config: TrainConfig, env: VecEnv, tensorboard: Path) -> PPO:
 
 
 def normalizer_for(env: VecEnv, demos: list, saved: Path | None) -> VecNormalize:
-    """``VecNormalize`` of observations only, with the statistics saved in folder ``saved`` or ones first taken from the demos."""
+    """Observations-only ``VecNormalize``: with the statistics saved in folder ``saved``, or first ones from the demos."""
     if saved is not None:
         return serialization.load_normalizer(saved, env, training=True)
     normalizer = VecNormalize(env, norm_obs=True, norm_reward=False)
