@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from watchdemo.demos import segment
+from watchdemo.envs.goals import goal_set
 from watchdemo.pose.virtual_session import PHASES, make_session
 
 
@@ -55,11 +56,13 @@ def test_random_motion_has_no_demos():
     assert found.segments == []
 
 
-def test_calibration_holds_are_not_demos(shelf_session):
-    found, _ = _motion_segments(shelf_session)
-    calibration = np.isin(shelf_session.truth["phase"], [PHASES["calib_chest"], PHASES["calib_forward"]])
+@pytest.mark.parametrize("app_version", ["current", "older"])
+def test_calibration_holds_are_not_demos(app_version):
+    session = make_session(task="shelf", goals_world=goal_set("demo")[:2], seed=8, app_version=app_version)
+    found, _ = _motion_segments(session)
+    calibration = np.isin(session.truth["phase"], [PHASES[name] for name in ("calib_chest", "calib_forward", "calib_level")])
     last_calibration_row = np.flatnonzero(calibration)[-1]
-    assert all(seg.start > last_calibration_row for seg in found.segments)
+    assert len(found.segments) == 2 and all(seg.start > last_calibration_row for seg in found.segments)
 
 
 def test_a_long_gap_inside_a_demo_drops_it_with_a_note_and_a_short_one_is_kept(shelf_session):
