@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from watchdemo.demos.protocol import IMU_INDEX
-from watchdemo.pose.rotations import heading, quat_to_matrix
+from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.virtual_session import PHASES, make_session
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +48,7 @@ def main() -> None:
         session = make_session(task="random", seconds=args.seconds, seed=seed)
         fields = session.fields.astype(float)
         rows.append(fields[session.truth["phase"] == PHASES["random"]])
-        found = heading(quat_to_matrix(fields[-1, 23:27]))
+        found = calibrate(fields, session.app_version).heading_rad
         headings.append(np.degrees(np.angle(np.exp(1j * (found - session.subject.heading_rad)))))
     fields = np.concatenate(rows)
     dt = fields[:, IMU_INDEX["dt"]]

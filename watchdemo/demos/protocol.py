@@ -1,6 +1,6 @@
 """The smartwatch app's UDP wire format: decode, encode and validate its datagrams.
 
-Two streams (see ``reference/watch-protocol.md``):
+Two streams (see ``docs/watch-protocol.md``):
 
 - IMU: one 112-byte datagram per sample, 28 big-endian float32 values, to port 46000.
 - Audio: 2048-byte datagrams of mono 16-bit little-endian PCM at 44,000 Hz, to port 65001.

@@ -2,7 +2,7 @@
 
 Every datagram carries the app's calibration in fields 23..27: a quaternion (the rotation vector
 averaged over a calibration hold) and a pressure (averaged over the same hold). What the hold was
-depends on the app's release (``reference/watch-protocol.md``, "Calibration"):
+depends on the app's release (``docs/watch-protocol.md``, "Calibration"):
 
 - ``current`` (the release users install today): the watch held level across the body, "parallel
   to Hip", screen up, before streaming; the app streams only after it, so every datagram carries

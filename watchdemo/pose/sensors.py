@@ -1,6 +1,6 @@
 """The virtual watch's sensors: from a true arm motion to the 28 fields of the app's datagrams.
 
-What each field is, and how the real app composes it, is in ``reference/watch-protocol.md``. The
+What each field is, and how the real app composes it, is in ``docs/watch-protocol.md``. The
 model here follows it field by field:
 
 - datagram intervals: at least the app's 4 ms sleep plus an exponential wait for fresh readings

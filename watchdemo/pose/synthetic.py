@@ -44,10 +44,12 @@ class SyntheticSpec:
     Attributes:
         random_seconds: length of the natural random motion (0 for no such recording).
         shelf_goals: reach-and-place demonstrations (0 for none).
+        app_version: the watch app release whose calibration the subjects perform.
     """
 
     random_seconds: float = 90.0
     shelf_goals: int = 3
+    app_version: str = "current"
 
 
 def subject_seeds(split: str, count: int, seed: int = 0) -> np.ndarray:
@@ -65,7 +67,9 @@ def subject_sessions(subject_seed: int, spec: SyntheticSpec) -> list[VirtualSess
     """The recordings of one virtual subject."""
     sessions = []
     if spec.random_seconds > 0:
-        sessions.append(make_session(task="random", seconds=spec.random_seconds, seed=2 * subject_seed))
+        sessions.append(
+            make_session(task="random", seconds=spec.random_seconds, seed=2 * subject_seed, app_version=spec.app_version)
+        )
         subject = sessions[0].subject
     else:  # the same subject make_session draws first from this seed
         subject = sample_subject(np.random.default_rng(2 * subject_seed))
@@ -85,19 +89,23 @@ def subject_sessions(subject_seed: int, spec: SyntheticSpec) -> list[VirtualSess
                 placement=placement,
                 seed=2 * subject_seed + 1,
                 subject=subject,
+                app_version=spec.app_version,
             )
         )
     return sessions
 
 
-def session_dataset(session: VirtualSession, subject_id: int) -> PoseDataset:
+def session_dataset(session: VirtualSession, subject_id: int, read_as: str | None = None) -> PoseDataset:
     """One virtual recording as a :class:`PoseDataset`, calibrated as a real one would be.
 
-    Rows of :data:`SCORED_PHASES` are marked ``scored``: evaluation skips the idle start and the
-    calibration holds, which are easy and would flatter the figures.
+    ``read_as`` reads the calibration under another app release's convention than the one the
+    session followed (to measure what a wrong one costs). Rows of :data:`SCORED_PHASES` are marked
+    ``scored``: evaluation skips the idle start and the calibration holds, which are easy and would
+    flatter the figures.
     """
     subject = session.subject
-    features = session_features(session.fields, calibrate(session.fields, session.app_version), subject.upper_arm_m, subject.lower_arm_m)
+    calibration = calibrate(session.fields, read_as or session.app_version)
+    features = session_features(session.fields, calibration, subject.upper_arm_m, subject.lower_arm_m)
     return PoseDataset.from_recording(
         features,
         quat_to_matrix(session.truth["upper_arm_quat"]),
