@@ -106,7 +106,7 @@ def test_a_right_wrist_session_is_refused(tmp_path, predictor):
 def test_a_session_from_the_right_wrist_is_refused_even_when_its_metadata_says_left(tmp_path, predictor):
     session = make_session(task="shelf", seed=14, goals_world=[[0.47, 0.0, 0.17]], wrist="right")
     path = write_session(tmp_path / "s.mcap", session, metadata={"handedness": "left"})
-    with pytest.raises(UserError, match="calibration shows the watch on the right wrist"):
+    with pytest.raises(UserError, match="recording shows the watch on the right wrist"):
         build_demos([path], None, predictor=predictor)
     with pytest.raises(UserError, match="right wrist"):
         run_pose(path, tmp_path / "posed.mcap", predictor=predictor, mc_samples=0)

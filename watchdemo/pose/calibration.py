@@ -367,7 +367,7 @@ def _average_quaternion(quats: np.ndarray) -> np.ndarray:
 
 
 def require_left_wrist(calibration: Calibration, handedness: str | None, source: str) -> None:
-    """Refuse a recording from the right wrist, by its metadata or by what its calibration shows.
+    """Refuse a recording from the right wrist, by its metadata or by what the recording shows.
 
     The pose model knows the left arm only; on a right-wrist recording it would produce a
     plausible-looking but wrong arm. ``source`` names the recording in the message.
@@ -378,8 +378,12 @@ def require_left_wrist(calibration: Calibration, handedness: str | None, source:
             "model knows the left arm only: record with the watch on the left wrist"
         )
     if calibration.wrist == "right":
+        evidence = (
+            "the watch's x axis pointed mostly backwards, to the elbow"
+            if calibration.convention == "current"
+            else "held at chest height, the forearm pointed to the body's left"
+        )
         raise UserError(
-            f"{source}: the calibration shows the watch on the right wrist (held at chest height, the forearm "
-            "pointed to the body's left), but the pose model knows the left arm only: wear the watch on the "
-            "left wrist, calibrate and record again"
+            f"{source}: the recording shows the watch on the right wrist ({evidence}), but the pose model knows "
+            "the left arm only: wear the watch on the left wrist, calibrate and record again"
         )
