@@ -33,9 +33,10 @@ def marked(tmp_path_factory, predictor):
     """A session with start/stop markers built into a demos folder, with its truth."""
     folder = tmp_path_factory.mktemp("marked")
     session = make_session(task="shelf", seed=11)
-    session.save_truth(folder / "truth.npz")
+    session.save_truth(folder / "truth")  # NumPy writes truth.npz, as ``watch --truth truth`` does
     path = write_session(folder / "s.mcap", session)
-    demo_set = build_demos([path], folder / "demos", [folder / "truth.npz"], predictor=predictor, mc_samples=10)
+    # The truth file is accepted by the name it was asked for, without the suffix NumPy added.
+    demo_set = build_demos([path], folder / "demos", [folder / "truth"], predictor=predictor, mc_samples=10)
     return session, folder, demo_set
 
 

@@ -422,6 +422,9 @@ class _Truth:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> _Truth:
+        path = Path(path)
+        if not path.exists() and path.with_name(path.name + ".npz").is_file():
+            path = path.with_name(path.name + ".npz")  # ``watch --truth T`` writes T.npz, as NumPy does
         try:
             with np.load(path) as data:
                 clock = np.zeros((len(data["watch_clock"]), segment.IMU_INDEX["nano"] + 1))
