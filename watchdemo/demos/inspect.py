@@ -1,4 +1,5 @@
-"""Summarise a session file: how long, how many samples, how regular, what was rejected, calibration."""
+"""Summarise a session file: how long, how many samples, how regular, what was rejected, calibration,
+and what could not be read back (a cut end, damaged chunks)."""
 
 from __future__ import annotations
 
@@ -7,10 +8,12 @@ from typing import Any
 import numpy as np
 
 from watchdemo.demos import protocol
-from watchdemo.demos.session_io import SessionData
+from watchdemo.demos.session_io import Loss, SessionData
 
 #: Receive-time gaps longer than this are listed.
 GAP_THRESHOLD_S = 0.1
+#: Lost ranges listed in the text summary (the JSON has them all).
+_RANGES_SHOWN = 5
 #: Metadata keys shown as they are.
 _METADATA_SHOWN = ("subject", "upper_arm_m", "lower_arm_m", "handedness", "app_version", "started_utc", "ended_utc")
 
@@ -25,6 +28,7 @@ def summarize(data: SessionData) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "path": str(data.path),
         "complete": data.complete,
+        **_loss(data.lost, int(data.receive_time_ns[0]) if len(data.receive_time_ns) else None),
         "duration_s": duration_s,
         "samples": len(data.fields),
         "mean_rate_hz": (len(times_s) - 1) / duration_s if duration_s > 0 else 0.0,
@@ -39,6 +43,30 @@ def summarize(data: SessionData) -> dict[str, Any]:
     }
     summary.update({key: metadata[key] for key in _METADATA_SHOWN if metadata.get(key) not in (None, "")})
     return summary
+
+
+def _loss(lost: Loss, origin_ns: int | None) -> dict[str, Any]:
+    """What was lost, JSON-able; times in seconds from ``origin_ns`` (the first sample), as the gaps'."""
+    starts = [part.start_ns for part in lost.ranges if part.start_ns is not None]
+    origin = origin_ns if origin_ns is not None else min(starts, default=0)
+    return {
+        "truncated": lost.truncated,
+        "damaged": lost.damaged,
+        "lost_seconds": lost.lost_seconds,
+        "lost_messages": lost.lost_messages,
+        "lost_exact": lost.exact,
+        "lost_ranges": [
+            {
+                "start_s": None if part.start_ns is None else (part.start_ns - origin) / 1e9,
+                "end_s": None if part.end_ns is None else (part.end_ns - origin) / 1e9,
+                "messages": part.messages,
+                "exact": part.exact,
+                "cut": part.cut,
+            }
+            for part in lost.ranges
+        ],
+        "unreadable": [{"offset": part.offset, "bytes": part.length, "held": part.held, "cut": part.cut} for part in lost.damage],
+    }
 
 
 def _calibration(fields: np.ndarray) -> dict[str, Any]:
@@ -64,7 +92,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     reasons = ", ".join(f"{k} {v}" for k, v in rejected.items() if v)
     gaps = summary["gaps"]
     lines = [
-        f"{summary['path']}" + ("" if summary["complete"] else "  (cut short: recovered up to the last flushed chunk)"),
+        f"{summary['path']}{_condition(summary)}",
+        *_loss_lines(summary),
         f"  duration     {summary['duration_s']:.2f} s",
         f"  samples      {summary['samples']}",
         f"  mean rate    {summary['mean_rate_hz']:.1f} Hz",
@@ -95,3 +124,35 @@ def format_summary(summary: dict[str, Any]) -> str:
         schema = f", schema {info['schema']}" if info["schema"] else ""
         lines.append(f"    {topic:<18} {info['messages']:>8} messages  ({info['encoding']}{schema})")
     return "\n".join(lines)
+
+
+def _condition(summary: dict[str, Any]) -> str:
+    """After the path: whether the file was damaged, cut short, or both (nothing if whole)."""
+    parts = []
+    if summary["damaged"]:
+        parts.append("damaged: unreadable parts skipped, the rest recovered")
+    if summary["truncated"] or not (summary["complete"] or summary["damaged"]):
+        parts.append("cut short: recovered up to the last flushed chunk")
+    return f"  ({'; '.join(parts)})" if parts else ""
+
+
+def _loss_lines(summary: dict[str, Any]) -> list[str]:
+    """What was lost and where, for a file with unreadable parts (none for a whole file)."""
+    if not summary["unreadable"]:
+        return []
+    about = "" if summary["lost_exact"] else "~"
+    ranges = ", ".join(_range_text(r) for r in summary["lost_ranges"][:_RANGES_SHOWN])
+    more = len(summary["lost_ranges"]) - _RANGES_SHOWN
+    held = ", ".join(sorted({part["held"] for part in summary["unreadable"]}))
+    return [
+        f"  lost         {summary['lost_seconds']:.2f} s, {about}{summary['lost_messages']} messages"
+        + (f" at {ranges}" if ranges else "")
+        + (f" and {more} more" if more > 0 else ""),
+        f"  unreadable   {len(summary['unreadable'])} part(s), {sum(p['bytes'] for p in summary['unreadable'])} bytes ({held})",
+    ]
+
+
+def _range_text(lost_range: dict[str, Any]) -> str:
+    start, end = lost_range["start_s"], lost_range["end_s"]
+    where = "?" if start is None else f"{start:.2f}-{end:.2f} s"
+    return where + (" (cut)" if lost_range["cut"] else "")

@@ -11,27 +11,55 @@ A session file holds (see DESIGN.md):
 
 Crash safety. The writer is flushed by its user (the recorder does so every half second), and each
 flush closes an MCAP chunk, so a file cut short by SIGKILL still holds every chunk but the last.
-:func:`read_session` reads files sequentially and stops quietly at a cut end. The ``session``
-metadata is written at the start (subject, placement) and again on :meth:`SessionWriter.close`
-with the final counts; a reader applies, in file order, each ``session`` record and each
-``/watch/status`` message over the previous ones, so a killed recording keeps the counts of its
-last status message. ``metadata["complete"]`` is true only in files that were closed normally.
+The ``session`` metadata is written at the start (subject, placement) and again on
+:meth:`SessionWriter.close` with the final counts; a reader applies, in file order, each
+``session`` record and each ``/watch/status`` message over the previous ones, so a killed
+recording keeps the counts of its last status message. ``metadata["complete"]`` is true only in
+files that were closed normally.
+
+Damage. :func:`read_session` reads the file itself, record by record, and skips what is
+unreadable: a chunk whose CRC fails (or whose length, compression or framing is broken) is
+skipped and reading goes on at the next intact record, found by scanning forward. Chunks carry
+a CRC of their contents and stand alone, so every other chunk comes back as written; the
+channels come from the summary at the end (CRC-checked) as well as from the chunks, so damage
+to the chunk that defined a channel does not orphan the later messages of that channel. What
+could not be read is reported as a :class:`Loss`: a cut end (truncation) apart from damaged
+bytes, and for each unreadable chunk the log times it lay between and how many messages it
+held (exact where its message index survived, else estimated). MCAP does not checksum records
+outside chunks: damage to a metadata record is found where it breaks the record's framing
+(the other copy of the metadata then serves), not where it only changes a value.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import os
+import re
 import struct
+import zlib
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Iterator, Mapping
 
 import numpy as np
 import zstandard
-from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile, McapError
+from mcap.opcode import Opcode
+from mcap.records import (
+    AttachmentIndex,
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
 from mcap.writer import CompressionType, Writer
 
 from watchdemo import __version__
@@ -88,9 +116,6 @@ STATUS_SCHEMA: dict[str, Any] = {
         "calibrated": {"type": "boolean"},
     },
 }
-
-# Errors that mean "the file ends here": a cut record, a cut compressed chunk, garbage after a cut.
-_TRUNCATION_ERRORS = (McapError, ValueError, struct.error, zstandard.ZstdError, EOFError)
 
 
 def encode_metadata(values: Mapping[str, Any]) -> dict[str, str]:
@@ -238,6 +263,84 @@ class ChannelInfo:
     schema: str
 
 
+@dataclasses.dataclass(frozen=True)
+class Damage:
+    """One unreadable stretch of a session file, and what of the recording it held.
+
+    Attributes:
+        offset: where in the file the unreadable bytes start.
+        length: how many bytes were skipped.
+        held: what the bytes were: ``"data"`` (a chunk of messages, or bytes that may have been
+            one), ``"header"``, ``"metadata"``, ``"index"`` (a chunk's message index) or
+            ``"summary"`` (the summary and footer, which only repeat what the data holds). Only
+            ``"data"`` loses messages.
+        start_ns: ``"data"``: the log time the lost messages came after (the last message of the
+            intact chunk before; where there is none, the chunk's own index or header, or an
+            estimate from its size), else None.
+        end_ns: the same for the time they came before.
+        messages: messages lost: the count in the chunk's message index where that survived
+            (``exact``), else the good chunks' message rate times the lost time.
+        exact: whether ``messages`` is a count rather than an estimate.
+        cut: the file ends inside these bytes (the recording was cut short) rather than damaged.
+    """
+
+    offset: int
+    length: int
+    held: str
+    start_ns: int | None = None
+    end_ns: int | None = None
+    messages: int = 0
+    exact: bool = True
+    cut: bool = False
+
+    @property
+    def seconds(self) -> float:
+        """How long a stretch of the recording was lost (0 where nothing or no time is known)."""
+        return 0.0 if self.start_ns is None or self.end_ns is None else (self.end_ns - self.start_ns) / 1e9
+
+
+@dataclasses.dataclass(frozen=True)
+class Loss:
+    """What reading a session file could not recover (see :func:`read_session`).
+
+    Attributes:
+        damage: every unreadable stretch, in file order.
+        truncated: the file ends before the end of its data section: the recording was cut short
+            (by a crash or a kill); what was never written is not counted.
+        unknown_channel_messages: messages of intact chunks whose channel definition was lost
+            (only where both the defining chunk and the summary are damaged).
+    """
+
+    damage: tuple[Damage, ...] = ()
+    truncated: bool = False
+    unknown_channel_messages: int = 0
+
+    @property
+    def damaged(self) -> bool:
+        """Whether bytes before the end were unreadable (as opposed to only a cut end)."""
+        return any(not part.cut for part in self.damage)
+
+    @property
+    def ranges(self) -> list[Damage]:
+        """The stretches that held messages (``held == "data"``)."""
+        return [part for part in self.damage if part.held == "data"]
+
+    @property
+    def lost_seconds(self) -> float:
+        """Seconds of recording lost, summed over :attr:`ranges`."""
+        return sum(part.seconds for part in self.ranges)
+
+    @property
+    def lost_messages(self) -> int:
+        """Messages lost, of all channels (partly estimated unless :attr:`exact`)."""
+        return sum(part.messages for part in self.damage) + self.unknown_channel_messages
+
+    @property
+    def exact(self) -> bool:
+        """Whether :attr:`lost_messages` is a count rather than an estimate."""
+        return all(part.exact for part in self.damage)
+
+
 @dataclasses.dataclass
 class SessionData:
     """A whole session read into memory (see :func:`read_session`).
@@ -253,9 +356,11 @@ class SessionData:
         audio_time_ns: ``(len(audio),)`` int64 host time of each sample: a datagram's receive time for
             its last sample, earlier samples spaced back at 44 kHz.
         channels: message count, encoding and schema of every channel.
-        complete: whether the file was closed normally (False: cut short, read up to the cut).
+        complete: whether the file was closed normally (False: cut short, read up to the cut, or its
+            final metadata was damaged).
         messages: every message in file order, verbatim, when read with ``keep_messages=True``
             (for stages that copy the session: one pass over the file instead of two), else None.
+        lost: what could not be read back: a cut end, damaged chunks and what they held.
     """
 
     path: Path
@@ -269,50 +374,388 @@ class SessionData:
     channels: dict[str, ChannelInfo]
     complete: bool
     messages: list[RecordedMessage] | None = None
+    lost: Loss = Loss()
+
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+_PREFIX = struct.Struct("<BQ")  # every record: opcode, length of the body
+_CHUNK_HEAD = struct.Struct("<QQQII")  # message start and end time, uncompressed size and CRC, compression length
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_INDEX_HEAD = struct.Struct("<HI")  # message index: channel id, length of its (log time, offset) pairs
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length, summary start, summary offset start, summary CRC
+#: Longest record accepted: a damaged length must not make the reader allocate gigabytes.
+_MAX_RECORD = 1 << 30
+#: Where a record may start: an MCAP opcode, then a length under 4 GiB (its high four bytes zero).
+_RECORD_START = re.compile(rb"(?=[\x01-\x0f].{4}\x00{4})", re.DOTALL)
+#: What a record's framing or contents being damaged raises while it is read.
+_DAMAGE_ERRORS = (McapError, ValueError, struct.error, zstandard.ZstdError, EOFError)
+#: Records outside chunks that SessionWriter files hold, read with the mcap package's own readers.
+_PLAIN_RECORDS = {
+    Opcode.HEADER: Header.read,
+    Opcode.FOOTER: Footer.read,
+    Opcode.SCHEMA: Schema.read,
+    Opcode.CHANNEL: Channel.read,
+    Opcode.CHUNK_INDEX: ChunkIndex.read,
+    Opcode.ATTACHMENT_INDEX: AttachmentIndex.read,
+    Opcode.STATISTICS: Statistics.read,
+    Opcode.METADATA: Metadata.read,
+    Opcode.METADATA_INDEX: MetadataIndex.read,
+    Opcode.SUMMARY_OFFSET: SummaryOffset.read,
+    Opcode.DATA_END: DataEnd.read,
+}
+#: What an unreadable stretch held, by the opcode it starts with (anything else may have been data).
+_HELD_BY_OPCODE = {
+    Opcode.HEADER: "header",
+    Opcode.METADATA: "metadata",
+    Opcode.MESSAGE_INDEX: "index",
+    **dict.fromkeys(
+        (Opcode.DATA_END, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.STATISTICS, Opcode.CHUNK_INDEX, Opcode.ATTACHMENT_INDEX,
+         Opcode.METADATA_INDEX, Opcode.SUMMARY_OFFSET, Opcode.FOOTER),
+        "summary",
+    ),
+}
+
+
+class _StrictStream(ReadDataStream):
+    """A record body's stream that fails when a length inside the record points past its end."""
+
+    def read(self, length: int) -> bytes:
+        data = super().read(length)
+        if len(data) != length:
+            raise EndOfFile()
+        return data
+
+
+@dataclasses.dataclass(frozen=True)
+class _Chunk:
+    """A chunk whose CRC checked out: its schemas, channels and messages ``(channel id, log time, data)``."""
+
+    records: list[Any]
+    messages: int
+    first_ns: int  # log time of its first message in file order
+    last_ns: int  # ... and of its last
+
+
+@dataclasses.dataclass(frozen=True)
+class _Index:
+    """A message index record: the log times of one channel's messages in the chunk before it."""
+
+    times: np.ndarray
+
+
+def _read_plain(read: Any, body: memoryview) -> Any:
+    """A record read by the mcap package's ``read``, which must use up exactly its body."""
+    stream = _StrictStream(io.BytesIO(body))
+    record = read(stream)
+    if stream.count != len(body):
+        raise ValueError("record longer than its contents")
+    return record
+
+
+def _read_chunk(body: memoryview) -> _Chunk:
+    """Decompress a chunk, check its CRC and split it into records; raises on any damage."""
+    _, _, size, crc, name_length = _CHUNK_HEAD.unpack_from(body)
+    at = _CHUNK_HEAD.size + name_length
+    compression = str(body[_CHUNK_HEAD.size : at], "utf-8")
+    (data_length,) = struct.unpack_from("<Q", body, at)
+    if at + 8 + data_length != len(body):
+        raise ValueError("chunk length does not match its record")
+    data = _decompress(compression, body[at + 8 :], size)
+    if len(data) != size or (crc and zlib.crc32(data) != crc):
+        raise ValueError("chunk CRC mismatch")
+    return _chunk_records(data)
+
+
+def _decompress(compression: str, data: memoryview, size: int) -> bytes:
+    """A chunk's records, uncompressed (SessionWriter writes zstd; uncompressed chunks are read too)."""
+    if compression == "":
+        return bytes(data)
+    if compression != "zstd":
+        raise ValueError(f"unsupported chunk compression {compression!r}")
+    if size > _MAX_RECORD or zstandard.frame_content_size(data) not in (size, -1):
+        raise ValueError("chunk size does not match its compressed frame")
+    return zstandard.decompress(data, max_output_size=size)
+
+
+def _chunk_records(data: bytes) -> _Chunk:
+    """The records of an uncompressed chunk; messages stay tuples (a record object each is slow)."""
+    records: list[Any] = []
+    times: list[int] = []
+    at = 0
+    while at < len(data):
+        opcode, length = _PREFIX.unpack_from(data, at)
+        body, at = at + _PREFIX.size, at + _PREFIX.size + length
+        if opcode == Opcode.MESSAGE:
+            channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, body)
+            records.append((channel_id, log_time, data[body + _MESSAGE_HEAD.size : at]))
+            times.append(log_time)
+        elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+            records.append(_read_plain(_PLAIN_RECORDS[opcode], memoryview(data)[body:at]))
+    if at != len(data):
+        raise ValueError("chunk records overrun the chunk")
+    return _Chunk(records, len(times), times[0] if times else 0, times[-1] if times else 0)
+
+
+def _read_message_index(body: memoryview) -> _Index:
+    """A message index record, checked for consistent lengths (it has no CRC)."""
+    _, length = _INDEX_HEAD.unpack_from(body)
+    if length % 16 or _INDEX_HEAD.size + length != len(body):
+        raise ValueError("message index length does not match its record")
+    return _Index(np.frombuffer(body, "<u8", offset=_INDEX_HEAD.size).reshape(-1, 2)[:, 0])
+
+
+def _parse_record(buf: memoryview, pos: int) -> tuple[Any, int] | None:
+    """The intact record at ``pos`` and the offset where it ends, or None where none starts there."""
+    if pos + _PREFIX.size > len(buf):
+        return None
+    opcode, length = _PREFIX.unpack_from(buf, pos)
+    end = pos + _PREFIX.size + length
+    if length > _MAX_RECORD or end > len(buf):
+        return None
+    body = buf[pos + _PREFIX.size : end]
+    try:
+        if opcode == Opcode.CHUNK:
+            return _read_chunk(body), end
+        if opcode == Opcode.MESSAGE_INDEX:
+            return _read_message_index(body), end
+        if opcode in _PLAIN_RECORDS:
+            return _read_plain(_PLAIN_RECORDS[opcode], body), end
+    except _DAMAGE_ERRORS:
+        pass
+    return None
+
+
+def _next_record(buf: memoryview, start: int) -> int:
+    """Where the first intact record at or after ``start`` begins (the file's end if none does)."""
+    for match in _RECORD_START.finditer(buf, start):
+        if _parse_record(buf, match.start()) is not None:
+            return match.start()
+    return len(buf)
+
+
+def _walk(buf: memoryview) -> Iterator[tuple[int, int, Any]]:
+    """The records of an MCAP file's data section in order, as ``(offset, end, record)``.
+
+    An unreadable stretch comes as ``(offset, end, None)``, and reading goes on at the next intact
+    record after it. The walk ends at the data end record (the summary after it is read, with its
+    CRC, by :func:`_read_summary`), at the footer, or at the end of the file.
+    """
+    pos = len(MCAP_MAGIC) if buf[: len(MCAP_MAGIC)] == MCAP_MAGIC else 0
+    while pos < len(buf):
+        parsed = _parse_record(buf, pos)
+        if parsed is None:
+            end = _next_record(buf, pos + 1)
+            yield pos, end, None
+            pos = end
+            continue
+        record, end = parsed
+        yield pos, end, record
+        if isinstance(record, (DataEnd, Footer)):
+            return
+        pos = end
+
+
+def _read_summary(buf: memoryview) -> tuple[dict[int, Schema], dict[int, Channel]] | None:
+    """The schemas and channels of the summary section, or None where the footer or its CRC fails."""
+    footer_at = len(buf) - len(MCAP_MAGIC) - _FOOTER.size
+    if footer_at < len(MCAP_MAGIC):
+        return None
+    opcode, length, start, _, crc = _FOOTER.unpack_from(buf, footer_at)
+    if opcode != Opcode.FOOTER or length != _FOOTER.size - _PREFIX.size or not (start == 0 or len(MCAP_MAGIC) <= start <= footer_at):
+        return None
+    if start and crc and zlib.crc32(buf[start : footer_at + _FOOTER.size - 4]) != crc:
+        return None
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    pos = start or footer_at
+    while pos < footer_at:
+        parsed = _parse_record(buf, pos)
+        if parsed is None:
+            return None
+        record, pos = parsed
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+    return schemas, channels
+
+
+@dataclasses.dataclass(frozen=True)
+class _Read:
+    """An intact chunk as the ledger keeps it."""
+
+    offset: int
+    end: int
+    first_ns: int
+    last_ns: int
+    messages: int
+
+
+@dataclasses.dataclass
+class _Unreadable:
+    """An unreadable stretch, with the message indexes that follow it (a lost chunk's own count)."""
+
+    offset: int
+    end: int
+    index_times: list[np.ndarray] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Rates:
+    """What intact chunks say about the recording, to estimate what a lost one held."""
+
+    messages_per_ns: float
+    ns_per_byte: float
+    longest_ns: int
+
+    @classmethod
+    def of(cls, reads: list[_Read]) -> _Rates:
+        if not reads:
+            return cls(0.0, 0.0, 0)
+        span_ns = max(reads[-1].last_ns - reads[0].first_ns, 1)
+        return cls(
+            messages_per_ns=sum(read.messages for read in reads) / span_ns,
+            ns_per_byte=span_ns / (reads[-1].end - reads[0].offset),
+            longest_ns=max(read.last_ns - read.first_ns for read in reads),
+        )
+
+
+class _Ledger:
+    """Where one pass over a file found intact chunks and unreadable stretches; gives the :class:`Loss`."""
+
+    def __init__(self, buf: memoryview, summary_intact: bool):
+        self.buf = buf
+        self.summary_intact = summary_intact
+        self.entries: list[_Read | _Unreadable] = []
+        self.read_any = False
+        self.data_end: int | None = None
+        self.footer = False
+        self.unknown_channel_messages = 0
+
+    def note(self, offset: int, end: int, record: Any) -> None:
+        """Keep what the walk found at ``offset``."""
+        if record is None:
+            self.entries.append(_Unreadable(offset, end))
+            return
+        self.read_any = True
+        if isinstance(record, _Chunk):
+            self.entries.append(_Read(offset, end, record.first_ns, record.last_ns, record.messages))
+        elif isinstance(record, _Index) and self.entries and isinstance(self.entries[-1], _Unreadable):
+            self.entries[-1].index_times.append(record.times)
+        elif isinstance(record, DataEnd):
+            self.data_end = end
+        self.footer = self.footer or isinstance(record, Footer)
+
+    @property
+    def closed(self) -> bool:
+        """Whether the writer finished the file: its footer (intact or found) or closing magic is there."""
+        ends_with_magic = len(self.buf) > 2 * len(MCAP_MAGIC) and self.buf[-len(MCAP_MAGIC) :] == MCAP_MAGIC
+        return self.summary_intact or self.footer or ends_with_magic
+
+    def loss(self) -> Loss:
+        """Everything unreadable, with what each stretch held."""
+        rates = _Rates.of([entry for entry in self.entries if isinstance(entry, _Read)])
+        damage = [self._damage(i, rates) for i, entry in enumerate(self.entries) if isinstance(entry, _Unreadable)]
+        if self.data_end is not None and not self.summary_intact:
+            damage.append(Damage(self.data_end, len(self.buf) - self.data_end, "summary", cut=not self.closed))
+        return Loss(tuple(damage), not self.closed, self.unknown_channel_messages)
+
+    def _damage(self, i: int, rates: _Rates) -> Damage:
+        bad = self.entries[i]
+        cut = bad.end == len(self.buf) and not self.closed
+        held = self._held(bad)
+        if held != "data":
+            return Damage(bad.offset, bad.end - bad.offset, held, cut=cut)
+        before = next((e for e in reversed(self.entries[:i]) if isinstance(e, _Read)), None)
+        after = next((e for e in self.entries[i + 1 :] if isinstance(e, _Read)), None)
+        start, end = self._span(bad, before, after, rates)
+        counted = self._counted(bad)
+        messages = counted if counted is not None else round(rates.messages_per_ns * (end - start)) if start is not None else 0
+        return Damage(bad.offset, bad.end - bad.offset, "data", start, end, messages, counted is not None, cut)
+
+    def _held(self, bad: _Unreadable) -> str:
+        if bad.offset < len(MCAP_MAGIC):
+            return "header"
+        return _HELD_BY_OPCODE.get(self.buf[bad.offset], "data")
+
+    def _counted(self, bad: _Unreadable) -> int | None:
+        """The lost chunk's message count from its message index: where the stretch is exactly one
+        record (its length intact) and the index after it survived."""
+        (length,) = struct.unpack_from("<Q", self.buf, bad.offset + 1) if bad.offset + _PREFIX.size <= len(self.buf) else (-1,)
+        whole = bad.offset + _PREFIX.size + length == bad.end
+        return sum(len(times) for times in bad.index_times) if whole and bad.index_times else None
+
+    def _span(self, bad: _Unreadable, before: _Read | None, after: _Read | None, rates: _Rates) -> tuple[int | None, int | None]:
+        """The log times the lost messages lay between: the neighbouring intact chunks' last and first
+        message; where one is missing, the chunk's own index or header, else an estimate from its size."""
+        own = self._own_times(bad, before, after, rates)
+        start = before.last_ns if before else own[0] if own else None
+        end = after.first_ns if after else own[1] if own else None
+        if start is None and end is None:
+            return None, None
+        guess = round((bad.end - bad.offset) * rates.ns_per_byte)
+        start = end - guess if start is None else start
+        end = start + guess if end is None else end
+        return start, max(start, end)
+
+    def _own_times(self, bad: _Unreadable, before: _Read | None, after: _Read | None, rates: _Rates) -> tuple[int, int] | None:
+        """First and last log time of the lost chunk by its message index, else by its header where
+        that is plausible (in order with the neighbours, no longer than twice the longest chunk)."""
+        if self._counted(bad):
+            times = np.concatenate(bad.index_times)
+            return int(times.min()), int(times.max())
+        if self.buf[bad.offset] != Opcode.CHUNK or bad.offset + _PREFIX.size + 16 > len(self.buf):
+            return None
+        start, end = struct.unpack_from("<QQ", self.buf, bad.offset + _PREFIX.size)
+        in_order = (before is None or before.last_ns <= start) and start <= end and (after is None or end <= after.first_ns)
+        return (start, end) if in_order and end - start <= 2 * rates.longest_ns else None
 
 
 class _Scan:
-    """One sequential pass over an MCAP file that tolerates a cut end.
+    """One pass over a session file that reads every intact record and skips damaged ones.
 
     Iterating yields messages and metadata records in file order; afterwards :attr:`complete`
-    says whether the footer was reached.
+    says whether the file was closed normally and :attr:`loss` what could not be read.
     """
 
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
         self.complete = False
+        self.loss = Loss()
         if not self.path.is_file():
             raise UserError(f"{self.path}: no such file")
 
     def __iter__(self) -> Iterator[RecordedMessage | Metadata]:
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
-        seen_any = False
-        with open(self.path, "rb") as stream:
-            for record in _records_until_cut(stream):
-                seen_any = True
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    channel = channels[record.channel_id]
-                    schema = schemas.get(channel.schema_id)
-                    yield RecordedMessage(channel.topic, record.log_time, record.data, channel.message_encoding, schema)
-                elif isinstance(record, Metadata):
-                    yield record
-                elif isinstance(record, Footer):
-                    self.complete = True
-        if not seen_any:
+        buf = memoryview(self.path.read_bytes())
+        summary = _read_summary(buf)
+        schemas, channels = (dict(summary[0]), dict(summary[1])) if summary else ({}, {})
+        ledger = _Ledger(buf, summary is not None)
+        for offset, end, record in _walk(buf):
+            ledger.note(offset, end, record)
+            if isinstance(record, _Chunk):
+                yield from _chunk_messages(record, schemas, channels, ledger)
+            elif isinstance(record, Metadata):
+                yield record
+        if not ledger.read_any:
             raise UserError(f"{self.path}: not an MCAP session file (empty, or not MCAP)")
+        self.complete = ledger.closed
+        self.loss = ledger.loss()
 
 
-def _records_until_cut(stream: BinaryIO) -> Iterator[Any]:
-    """The records of an MCAP stream, ending quietly where the file was cut."""
-    try:
-        yield from StreamReader(stream, record_size_limit=1 << 30).records
-    except _TRUNCATION_ERRORS:
-        return
+def _chunk_messages(
+    chunk: _Chunk, schemas: dict[int, Schema], channels: dict[int, Channel], ledger: _Ledger
+) -> Iterator[RecordedMessage]:
+    """A chunk's messages, taking in the schemas and channels it defines; orphans are counted as lost."""
+    for record in chunk.records:
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif record[0] in channels:
+            channel = channels[record[0]]
+            yield RecordedMessage(channel.topic, record[1], record[2], channel.message_encoding, schemas.get(channel.schema_id))
+        else:
+            ledger.unknown_channel_messages += 1
 
 
 def iter_messages(path: str | os.PathLike, topics: Iterable[str] | None = None) -> Iterator[RecordedMessage]:
@@ -324,9 +767,11 @@ def iter_messages(path: str | os.PathLike, topics: Iterable[str] | None = None) 
 
 
 def read_session(path: str | os.PathLike, keep_messages: bool = False) -> SessionData:
-    """Read a session file, finalised or cut short by a crash; raises :class:`UserError` if unreadable.
+    """Read a session file, finalised, cut short by a crash or damaged; raises :class:`UserError` if
+    nothing in it is MCAP.
 
-    ``keep_messages`` also keeps every message verbatim (:attr:`SessionData.messages`).
+    Damaged chunks are skipped and reported in :attr:`SessionData.lost`. ``keep_messages`` also
+    keeps every message verbatim (:attr:`SessionData.messages`).
     """
     scan = _Scan(path)
     messages: list[RecordedMessage] | None = [] if keep_messages else None
@@ -370,6 +815,7 @@ def read_session(path: str | os.PathLike, keep_messages: bool = False) -> Sessio
         channels={topic: ChannelInfo(*info) for topic, info in counts.items()},
         complete=metadata["complete"],
         messages=messages,
+        lost=scan.loss,
     )
 
 
