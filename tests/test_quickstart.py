@@ -22,7 +22,7 @@ def test_quickstart_records_builds_trains_evaluates_and_reports(tmp_path, capsys
     for algo in ("gail", "bc"):
         assert set(report[algo]) == POLICY_KEYS and report[algo]["n_goals"] == 50
         assert 0.0 <= report[algo]["success_rate"] <= 1.0
-        assert (out / "plots" / algo / "paths.png").is_file() and (out / algo / "policy.zip").is_file()
+        assert (out / "plots" / algo / "paths.png").is_file() and (out / algo / "policy.pt").is_file()
     assert (out / "session.mcap").stat().st_size > 100_000  # the six demos really went over UDP
     assert json.loads((out / "report.json").read_text()) == report
     assert "[4/4]" in captured.err
