@@ -434,6 +434,7 @@ class _Chunk:
     messages: int
     first_ns: int  # log time of its first message in file order
     last_ns: int  # ... and of its last
+    size: int  # uncompressed bytes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -493,7 +494,7 @@ def _chunk_records(data: bytes) -> _Chunk:
             records.append(_read_plain(_PLAIN_RECORDS[opcode], memoryview(data)[body:at]))
     if at != len(data):
         raise ValueError("chunk records overrun the chunk")
-    return _Chunk(records, len(times), times[0] if times else 0, times[-1] if times else 0)
+    return _Chunk(records, len(times), times[0] if times else 0, times[-1] if times else 0, len(data))
 
 
 def _read_message_index(body: memoryview) -> _Index:
@@ -580,15 +581,16 @@ def _read_summary(buf: memoryview) -> tuple[dict[int, Schema], dict[int, Channel
     return schemas, channels
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass
 class _Read:
-    """An intact chunk as the ledger keeps it."""
+    """An intact chunk as the ledger keeps it; ``end`` grows over the message index after it."""
 
     offset: int
     end: int
     first_ns: int
     last_ns: int
     messages: int
+    size: int  # uncompressed bytes
 
 
 @dataclasses.dataclass
@@ -602,21 +604,26 @@ class _Unreadable:
 
 @dataclasses.dataclass(frozen=True)
 class _Rates:
-    """What intact chunks say about the recording, to estimate what a lost one held."""
+    """What the intact chunks say about the recording, to estimate what a lost one held."""
 
-    messages_per_ns: float
+    messages_per_byte: float  # per byte of the file (a chunk and its message index)
+    messages_per_size: float  # per uncompressed byte
     ns_per_byte: float
     longest_ns: int
+    largest_size: int
 
     @classmethod
     def of(cls, reads: list[_Read]) -> _Rates:
         if not reads:
-            return cls(0.0, 0.0, 0)
-        span_ns = max(reads[-1].last_ns - reads[0].first_ns, 1)
+            return cls(0.0, 0.0, 0.0, 0, 0)
+        messages = sum(read.messages for read in reads)
+        file_bytes = sum(read.end - read.offset for read in reads)
         return cls(
-            messages_per_ns=sum(read.messages for read in reads) / span_ns,
-            ns_per_byte=span_ns / (reads[-1].end - reads[0].offset),
+            messages_per_byte=messages / file_bytes,
+            messages_per_size=messages / max(sum(read.size for read in reads), 1),
+            ns_per_byte=sum(read.last_ns - read.first_ns for read in reads) / file_bytes,
             longest_ns=max(read.last_ns - read.first_ns for read in reads),
+            largest_size=max(read.size for read in reads),
         )
 
 
@@ -639,9 +646,13 @@ class _Ledger:
             return
         self.read_any = True
         if isinstance(record, _Chunk):
-            self.entries.append(_Read(offset, end, record.first_ns, record.last_ns, record.messages))
-        elif isinstance(record, _Index) and self.entries and isinstance(self.entries[-1], _Unreadable):
-            self.entries[-1].index_times.append(record.times)
+            self.entries.append(_Read(offset, end, record.first_ns, record.last_ns, record.messages, record.size))
+        elif isinstance(record, _Index) and self.entries:
+            last = self.entries[-1]
+            if isinstance(last, _Read):
+                last.end = end
+            else:
+                last.index_times.append(record.times)
         elif isinstance(record, DataEnd):
             self.data_end = end
         self.footer = self.footer or isinstance(record, Footer)
@@ -668,27 +679,42 @@ class _Ledger:
             return Damage(bad.offset, bad.end - bad.offset, held, cut=cut)
         before = next((e for e in reversed(self.entries[:i]) if isinstance(e, _Read)), None)
         after = next((e for e in self.entries[i + 1 :] if isinstance(e, _Read)), None)
-        start, end = self._span(bad, before, after, rates)
+        header = self._chunk_header(bad, before, after, rates)
+        start, end = self._span(bad, before, after, header, rates)
         counted = self._counted(bad)
-        messages = counted if counted is not None else round(rates.messages_per_ns * (end - start)) if start is not None else 0
+        messages = counted if counted is not None else self._estimate(bad, header, rates)
         return Damage(bad.offset, bad.end - bad.offset, "data", start, end, messages, counted is not None, cut)
 
     def _held(self, bad: _Unreadable) -> str:
-        if bad.offset < len(MCAP_MAGIC):
+        if bad.offset <= len(MCAP_MAGIC):  # the magic, or the header record after it
             return "header"
         return _HELD_BY_OPCODE.get(self.buf[bad.offset], "data")
 
     def _counted(self, bad: _Unreadable) -> int | None:
         """The lost chunk's message count from its message index: where the stretch is exactly one
         record (its length intact) and the index after it survived."""
-        (length,) = struct.unpack_from("<Q", self.buf, bad.offset + 1) if bad.offset + _PREFIX.size <= len(self.buf) else (-1,)
-        whole = bad.offset + _PREFIX.size + length == bad.end
-        return sum(len(times) for times in bad.index_times) if whole and bad.index_times else None
+        if not bad.index_times or bad.offset + _PREFIX.size > len(self.buf):
+            return None
+        _, length = _PREFIX.unpack_from(self.buf, bad.offset)
+        return sum(len(times) for times in bad.index_times) if bad.offset + _PREFIX.size + length == bad.end else None
 
-    def _span(self, bad: _Unreadable, before: _Read | None, after: _Read | None, rates: _Rates) -> tuple[int | None, int | None]:
+    def _chunk_header(self, bad: _Unreadable, before: _Read | None, after: _Read | None, rates: _Rates) -> tuple[int, int, int] | None:
+        """Message start and end time and uncompressed size from the lost chunk's own header, where
+        the stretch starts with one and its values are plausible (in order with the neighbours, no
+        longer or larger than twice the intact chunks)."""
+        if self.buf[bad.offset] != Opcode.CHUNK or bad.offset + _PREFIX.size + 24 > len(self.buf):
+            return None
+        start, end, size = struct.unpack_from("<QQQ", self.buf, bad.offset + _PREFIX.size)
+        in_order = (before is None or before.last_ns <= start) and start <= end and (after is None or end <= after.first_ns)
+        usual = end - start <= 2 * rates.longest_ns and size <= 2 * rates.largest_size
+        return (start, end, size) if in_order and usual else None
+
+    def _span(
+        self, bad: _Unreadable, before: _Read | None, after: _Read | None, header: tuple[int, int, int] | None, rates: _Rates
+    ) -> tuple[int | None, int | None]:
         """The log times the lost messages lay between: the neighbouring intact chunks' last and first
         message; where one is missing, the chunk's own index or header, else an estimate from its size."""
-        own = self._own_times(bad, before, after, rates)
+        own = self._indexed_times(bad) or header
         start = before.last_ns if before else own[0] if own else None
         end = after.first_ns if after else own[1] if own else None
         if start is None and end is None:
@@ -698,17 +724,20 @@ class _Ledger:
         end = start + guess if end is None else end
         return start, max(start, end)
 
-    def _own_times(self, bad: _Unreadable, before: _Read | None, after: _Read | None, rates: _Rates) -> tuple[int, int] | None:
-        """First and last log time of the lost chunk by its message index, else by its header where
-        that is plausible (in order with the neighbours, no longer than twice the longest chunk)."""
-        if self._counted(bad):
-            times = np.concatenate(bad.index_times)
-            return int(times.min()), int(times.max())
-        if self.buf[bad.offset] != Opcode.CHUNK or bad.offset + _PREFIX.size + 16 > len(self.buf):
+    def _indexed_times(self, bad: _Unreadable) -> tuple[int, int] | None:
+        """First and last log time of the lost chunk by its message index, where that counts it."""
+        if not self._counted(bad):
             return None
-        start, end = struct.unpack_from("<QQ", self.buf, bad.offset + _PREFIX.size)
-        in_order = (before is None or before.last_ns <= start) and start <= end and (after is None or end <= after.first_ns)
-        return (start, end) if in_order and end - start <= 2 * rates.longest_ns else None
+        times = np.concatenate(bad.index_times)
+        return int(times.min()), int(times.max())
+
+    def _estimate(self, bad: _Unreadable, header: tuple[int, int, int] | None, rates: _Rates) -> int:
+        """Messages in a lost stretch by the intact chunks' density: per byte of the stretch, or per
+        uncompressed byte its chunk header gives, whichever is more (a cut chunk is shorter than
+        its header says; a stretch over several chunks is longer than the first one's header)."""
+        by_bytes = (bad.end - bad.offset) * rates.messages_per_byte
+        by_header = header[2] * rates.messages_per_size if header else 0.0
+        return round(max(by_bytes, by_header))
 
 
 class _Scan:
