@@ -22,7 +22,7 @@ import torch
 
 from watchdemo.demos.dataset import build_demos, save_demos
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
-from watchdemo.pose.virtual_session import make_session
+from watchdemo.sim.virtual_session import make_session
 
 RESULTS = Path(__file__).with_name("results") / "bench_demos.json"
 

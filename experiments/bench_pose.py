@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from watchdemo.demos import protocol
-from watchdemo.demos import session_io as sio
 from watchdemo.pose.benchmark import benchmark_streaming
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
 from watchdemo.pose.run import run_pose
-from watchdemo.pose.virtual_session import make_session
+from watchdemo.record import protocol
+from watchdemo.record import session_io as sio
+from watchdemo.sim.virtual_session import make_session
 
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_pose.json"
 

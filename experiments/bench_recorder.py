@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from watchdemo.demos import protocol
-from watchdemo.demos.session_io import read_session
+from watchdemo.record import protocol
+from watchdemo.record.session_io import read_session
 
 RESULTS = Path(__file__).parent / "results" / "bench_recorder.json"
 

@@ -27,13 +27,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from watchdemo.demos.protocol import HPA_PER_METRE, IMU_INDEX
-from watchdemo.pose.calibration import CONVENTIONS, calibrate
+from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.dataset import PoseDataset
-from watchdemo.pose.evaluation import error_summary, dataset_errors
+from watchdemo.pose.evaluation import dataset_errors, error_summary
 from watchdemo.pose.inference import PosePredictor
-from watchdemo.pose.synthetic import SyntheticSpec, session_dataset, subject_seeds, subject_sessions
-from watchdemo.pose.virtual_session import PHASES
+from watchdemo.pose.synthetic import (
+    SyntheticSpec,
+    session_dataset,
+    subject_seeds,
+    subject_sessions,
+)
+from watchdemo.record.protocol import CONVENTIONS, HPA_PER_METRE, IMU_INDEX
+from watchdemo.sim.virtual_session import PHASES
 
 ROOT = Path(__file__).resolve().parents[1]
 SCORED = [PHASES[name] for name in ("random", "demo", "place", "return")]

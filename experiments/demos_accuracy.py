@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from watchdemo.core.errors import UserError
 from watchdemo.demos.dataset import build_demos
-from watchdemo.errors import UserError
 from watchdemo.pose.inference import PosePredictor
-from watchdemo.pose.virtual_session import make_session
+from watchdemo.sim.virtual_session import make_session
 
 RESULTS = Path(__file__).with_name("results") / "demos_accuracy.json"
 #: Issue 5's criteria.

@@ -32,11 +32,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from watchdemo.core.kinematics import JOINT_NAMES, joints_from_rotations
 from watchdemo.pose.dataset import PoseDataset
 from watchdemo.pose.evaluation import evaluate
 from watchdemo.pose.features import WATCH_FEATURES
 from watchdemo.pose.inference import PosePredictor
-from watchdemo.pose.kinematics import JOINT_NAMES, joints_from_rotations
 from watchdemo.pose.models import PoseModelConfig
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 from watchdemo.pose.training import TrainingConfig, train_pose_model

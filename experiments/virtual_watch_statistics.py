@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from watchdemo.demos.protocol import IMU_INDEX
 from watchdemo.pose.calibration import calibrate
-from watchdemo.pose.virtual_session import PHASES, make_session
+from watchdemo.record.protocol import IMU_INDEX
+from watchdemo.sim.virtual_session import PHASES, make_session
 
 ROOT = Path(__file__).resolve().parents[1]
 

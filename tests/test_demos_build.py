@@ -8,10 +8,15 @@ import numpy as np
 import pytest
 
 from watchdemo.cli import main
-from watchdemo.demos.dataset import OBSERVATION_LAYOUT, build_demos, load_demos, summary_table
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
+from watchdemo.demos.dataset import (
+    OBSERVATION_LAYOUT,
+    build_demos,
+    load_demos,
+    summary_table,
+)
 from watchdemo.pose.run import run_pose
-from watchdemo.pose.virtual_session import make_session
+from watchdemo.sim.virtual_session import make_session
 
 T0_NS = 1_700_000_000_000_000_000
 

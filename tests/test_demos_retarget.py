@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from watchdemo.core.placement import Placement
 from watchdemo.demos import segment
-from watchdemo.demos.placement import Placement
 from watchdemo.demos.retarget import (
     SETTLE_STEPS,
     SPEED_MARGIN,
@@ -19,8 +19,8 @@ from watchdemo.demos.retarget import (
     snap_goal,
 )
 from watchdemo.envs.goals import BOARD_TOPS, CUBE_HALF, START_POSITION, goal_set
-from watchdemo.pose.virtual_human import minimum_jerk
-from watchdemo.pose.virtual_session import make_session
+from watchdemo.sim.virtual_human import minimum_jerk_samples
+from watchdemo.sim.virtual_session import make_session
 
 TIMING = EnvTiming(period_s=0.1, horizon=40, step_length_m=0.05)
 
@@ -37,7 +37,7 @@ def test_smoothing_is_zero_phase_and_removes_jitter():
     times = np.sort(np.random.default_rng(0).uniform(0.0, 3.0, 360))
     clean = np.zeros((len(times), 3))
     moving = (times > 1.0) & (times < 2.0)
-    clean[moving, 0] = minimum_jerk(moving.sum()) * 0.3
+    clean[moving, 0] = minimum_jerk_samples(moving.sum()) * 0.3
     clean[times >= 2.0, 0] = 0.3
     noisy = clean + np.random.default_rng(1).normal(0.0, 0.01, clean.shape)
     grid, smooth = smooth_path(times, noisy)

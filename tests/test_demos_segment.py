@@ -9,7 +9,7 @@ import pytest
 
 from watchdemo.demos import segment
 from watchdemo.envs.goals import goal_set
-from watchdemo.pose.virtual_session import PHASES, make_session
+from watchdemo.sim.virtual_session import PHASES, make_session
 
 
 @pytest.fixture(scope="module")

@@ -8,9 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from watchdemo.demos.placement import DEFAULT_PLACEMENT
+from watchdemo.core.errors import UserError
+from watchdemo.core.placement import DEFAULT_PLACEMENT
 from watchdemo.envs import goals as shelf
-from watchdemo.errors import UserError
 
 HUMAN_REACH = 0.48
 

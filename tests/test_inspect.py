@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from watchdemo.cli import main
-from watchdemo.demos import protocol
-from watchdemo.demos import session_io as sio
-from watchdemo.demos.inspect import summarize
-from watchdemo.demos.placement import Placement
+from watchdemo.core.placement import Placement
+from watchdemo.record import protocol
+from watchdemo.record import session_io as sio
+from watchdemo.record.inspect import summarize
 
 T0 = 1_700_000_000_000_000_000  # ns
 

@@ -6,7 +6,12 @@ import numpy as np
 
 from watchdemo.envs.goals import START_POSITION, goal_set
 from watchdemo.policies import layout
-from watchdemo.policies.augment import bend_path, hindsight, release_path, shifted_copies
+from watchdemo.policies.augment import (
+    bend_path,
+    hindsight,
+    release_path,
+    shifted_copies,
+)
 from watchdemo.policies.demos import load_demonstrations
 
 

@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.policies import runs
 from watchdemo.policies.config import TrainConfig
 from watchdemo.policies.demos import load_demonstrations

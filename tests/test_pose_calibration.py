@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from watchdemo.demos.protocol import IMU_INDEX
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
+from watchdemo.core.rotations import quat_multiply
 from watchdemo.pose.calibration import (
     calibrate,
     calibration_changes,
@@ -16,9 +16,9 @@ from watchdemo.pose.calibration import (
     still_holds,
     worn_wrist,
 )
-from watchdemo.pose.rotations import quat_multiply
-from watchdemo.pose.virtual_human import sample_subject
-from watchdemo.pose.virtual_session import PHASES, make_session
+from watchdemo.record.protocol import IMU_INDEX
+from watchdemo.sim.virtual_human import sample_subject
+from watchdemo.sim.virtual_session import PHASES, make_session
 
 CAL_QUAT = slice(IMU_INDEX["fwd_w"], IMU_INDEX["fwd_z"] + 1)
 ROTVEC = slice(IMU_INDEX["rotvec_w"], IMU_INDEX["rotvec_z"] + 1)

@@ -9,10 +9,16 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 from watchdemo.cli import main
-from watchdemo.demos import protocol
-from watchdemo.demos import session_io as sio
-from watchdemo.pose.run import SCENE_RATE_HZ, TOPIC_ARM, TOPIC_SAMPLES, TOPIC_SCENE, TOPIC_TF
-from watchdemo.pose.virtual_session import PHASES, make_session
+from watchdemo.pose.run import (
+    SCENE_RATE_HZ,
+    TOPIC_ARM,
+    TOPIC_SAMPLES,
+    TOPIC_SCENE,
+    TOPIC_TF,
+)
+from watchdemo.record import protocol
+from watchdemo.record import session_io as sio
+from watchdemo.sim.virtual_session import PHASES, make_session
 
 torch.set_num_threads(1)
 

@@ -3,8 +3,14 @@
 import numpy as np
 
 from watchdemo.pose.calibration import calibrate
-from watchdemo.pose.features import WATCH_FEATURES, feature_names, session_features, sliding_windows, window_indices
-from watchdemo.pose.virtual_session import make_session
+from watchdemo.pose.features import (
+    WATCH_FEATURES,
+    feature_names,
+    session_features,
+    sliding_windows,
+    window_indices,
+)
+from watchdemo.sim.virtual_session import make_session
 
 
 def test_feature_columns_follow_the_authors_order():

@@ -6,14 +6,20 @@ import numpy as np
 import pytest
 import torch
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.evaluation import dataset_errors
 from watchdemo.pose.inference import PosePredictor, multimodal
-from watchdemo.pose.sensors import apply_level_calibration, simulate_watch
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
-from watchdemo.pose.virtual_human import RELAXED, MotionBuilder, Phase, add_level_calibration, sample_subject
-from watchdemo.pose.virtual_session import make_session
+from watchdemo.sim.sensors import apply_level_calibration, simulate_watch
+from watchdemo.sim.virtual_human import (
+    RELAXED,
+    MotionBuilder,
+    Phase,
+    add_level_calibration,
+    sample_subject,
+)
+from watchdemo.sim.virtual_session import make_session
 
 torch.set_num_threads(1)
 

@@ -3,8 +3,13 @@
 import numpy as np
 import pytest
 
-from watchdemo.pose.kinematics import JOINT_LIMITS, arm_positions, joint_rotations
-from watchdemo.pose.targets import TARGET_SIZES, TARGETS, decode_positions, encode_targets
+from watchdemo.core.kinematics import JOINT_LIMITS, arm_positions, joint_rotations
+from watchdemo.pose.targets import (
+    TARGET_SIZES,
+    TARGETS,
+    decode_positions,
+    encode_targets,
+)
 
 
 @pytest.mark.parametrize("target", TARGETS)

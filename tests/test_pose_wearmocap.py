@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 from watchdemo.pose.wearmocap import export_csv, import_csv, import_csv_files, read_csv
 

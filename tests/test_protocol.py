@@ -8,7 +8,7 @@ import struct
 import numpy as np
 import pytest
 
-from watchdemo.demos import protocol
+from watchdemo.record import protocol
 
 
 def valid_row(**values: float) -> np.ndarray:

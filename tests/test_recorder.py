@@ -19,11 +19,11 @@ import pytest
 from mcap.reader import make_reader
 
 from watchdemo.cli import main
-from watchdemo.demos import protocol
-from watchdemo.demos.placement import Placement
-from watchdemo.demos.recorder import Recorder, RecorderStatus, StatusPrinter
-from watchdemo.demos.session_io import read_session
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
+from watchdemo.core.placement import Placement
+from watchdemo.record import protocol
+from watchdemo.record.recorder import Recorder, RecorderStatus, StatusPrinter
+from watchdemo.record.session_io import read_session
 
 WATCHDEMO = [sys.executable, "-m", "watchdemo.cli"]
 

@@ -19,9 +19,9 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 
 from watchdemo.cli import main
-from watchdemo.demos import protocol
-from watchdemo.demos import session_io as sio
-from watchdemo.pose.virtual_session import make_session
+from watchdemo.record import protocol
+from watchdemo.record import session_io as sio
+from watchdemo.sim.virtual_session import make_session
 
 T0 = 1_700_000_000_000_000_000  # ns
 FLUSH_S = 0.5  # the recorder's flush interval

@@ -3,10 +3,15 @@
 import numpy as np
 import pytest
 
+from watchdemo.core.kinematics import (
+    arm_positions,
+    joint_rotations,
+    joints_from_rotations,
+    swivel_ik,
+)
+from watchdemo.core.rotations import heading, quat_multiply, quat_to_matrix
 from watchdemo.envs.goals import START_POSITION, goal_set
-from watchdemo.pose.kinematics import arm_positions, joint_rotations, joints_from_rotations, swivel_ik
-from watchdemo.pose.rotations import heading, quat_multiply, quat_to_matrix
-from watchdemo.pose.virtual_session import PHASES, make_session
+from watchdemo.sim.virtual_session import PHASES, make_session
 
 
 @pytest.fixture(scope="module")

@@ -7,15 +7,14 @@ import sys
 
 import numpy as np
 import pytest
+from test_recorder import RecorderThread, start_cli_recorder
 
 from watchdemo.cli import main
-from watchdemo.demos import protocol
-from watchdemo.demos.session_io import read_session
-from watchdemo.demos.virtual_watch import stream_session, tone
 from watchdemo.envs.goals import goal_set
-from watchdemo.pose.virtual_session import make_session
-
-from test_recorder import RecorderThread, start_cli_recorder
+from watchdemo.record import protocol
+from watchdemo.record.session_io import read_session
+from watchdemo.sim.virtual_session import make_session
+from watchdemo.sim.virtual_watch import stream_session, tone
 
 WATCHDEMO = [sys.executable, "-m", "watchdemo.cli"]
 

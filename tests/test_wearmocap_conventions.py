@@ -14,8 +14,8 @@ about Y. The watch's device x, along the left forearm towards the hand, is their
 import numpy as np
 import pytest
 
-from watchdemo.demos.protocol import IMU_INDEX
-from watchdemo.pose.virtual_session import PHASES, make_session
+from watchdemo.record.protocol import IMU_INDEX
+from watchdemo.sim.virtual_session import PHASES, make_session
 
 ROTVEC = slice(IMU_INDEX["rotvec_w"], IMU_INDEX["rotvec_z"] + 1)
 CAL_QUAT = slice(IMU_INDEX["fwd_w"], IMU_INDEX["fwd_z"] + 1)

@@ -1,13 +1,16 @@
 """watchdemo: teach a robot by demonstration with a smartwatch.
 
-Subpackages, one stage of the pipeline each (see DESIGN.md):
+Subpackages follow the data, each importing only from those before it (``tests/test_layout.py``
+checks it):
 
-- :mod:`watchdemo.demos`: the watch's wire protocol, the recorder, MCAP I/O, the virtual watch,
-  segmentation, retargeting and demonstration building.
-- :mod:`watchdemo.pose`: rotations, arm kinematics, the virtual human and sensor model, calibration,
-  the arm-pose models, their training and inference.
-- :mod:`watchdemo.envs`: the MuJoCo shelf-placement model and its Gymnasium environment.
-- :mod:`watchdemo.policies`: GAIL, BC and baseline learners, and their evaluation.
+- :mod:`watchdemo.core`: errors, rotations, arm kinematics, placement, CLI option types.
+- :mod:`watchdemo.record`: the watch app's wire protocol, the recorder, session files, ``inspect``.
+- :mod:`watchdemo.envs`: the MuJoCo shelf-placement model, its Gymnasium env and goal sets.
+- :mod:`watchdemo.sim`: the virtual person and watch (motion, sensors, sessions with truth, UDP).
+- :mod:`watchdemo.pose`: calibration, features, the arm-pose models, training, inference.
+- :mod:`watchdemo.demos`: segmentation, retargeting, replay, demonstration sets.
+- :mod:`watchdemo.policies`: GAIL, BC and baseline learners, run folders, evaluation.
+- :mod:`watchdemo.quickstart`: the whole pipeline on the virtual watch.
 """
 
 __version__ = "0.1.0"

@@ -13,15 +13,17 @@ import sys
 from typing import NoReturn
 
 from watchdemo import __version__
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 
 #: Modules that each define ``register(subparsers)`` and set ``func`` on the parsers they add.
 COMMAND_MODULES = (
-    "watchdemo.demos.record_cli",
-    "watchdemo.demos.build_cli",
-    "watchdemo.pose.cli",
+    "watchdemo.record.cli",
     "watchdemo.envs.cli",
+    "watchdemo.sim.cli",
+    "watchdemo.pose.cli",
+    "watchdemo.demos.build_cli",
     "watchdemo.policies.cli",
+    "watchdemo.quickstart",
 )
 
 

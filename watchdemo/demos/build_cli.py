@@ -7,7 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from watchdemo.errors import UserError
+from watchdemo.core.cli_options import count
+from watchdemo.core.errors import UserError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -39,13 +40,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        "reports the wrist path error against it")
     build.add_argument("--model", type=Path, default=None, metavar="MODEL.pt",
                        help="pose model (default: the one shipped with the package)")
-    build.add_argument("--mc-samples", type=_count, default=None, metavar="N",
+    build.add_argument("--mc-samples", type=count, default=None, metavar="N",
                        help="MC-dropout samples per datagram for the spread (default: 30; 0 switches dropout off)")
     build.add_argument("--upper-arm", type=float, default=None, metavar="M",
                        help="upper arm length for sessions whose metadata lacks it (default: an adult average)")
     build.add_argument("--lower-arm", type=float, default=None, metavar="M",
                        help="lower arm length for sessions whose metadata lacks it (default: an adult average)")
-    build.add_argument("--horizon", type=_count, default=None, metavar="STEPS",
+    build.add_argument("--horizon", type=count, default=None, metavar="STEPS",
                        help="env episode length in control steps (default: the env's, 40); must match training")
     build.add_argument("--no-plot", action="store_true", help="do not draw demos.png")
     build.add_argument("--json", action="store_true", help="print only the JSON line (no table, no notes)")
@@ -55,12 +56,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _missing(parser: argparse.ArgumentParser) -> int:
     parser.print_help()
     return 2
-
-
-def _count(text: str) -> int:
-    if not text.isdigit():
-        raise argparse.ArgumentTypeError(f"{text!r} is not a non-negative integer")
-    return int(text)
 
 
 def _build(args: argparse.Namespace) -> int:

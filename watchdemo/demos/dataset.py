@@ -26,9 +26,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from watchdemo.core.errors import UserError
 from watchdemo.demos import segment
 from watchdemo.demos.retarget import EnvTiming, retarget
-from watchdemo.errors import UserError
 
 MANIFEST = "demos.json"
 TRAJECTORIES = "trajectories"
@@ -295,8 +295,8 @@ def _session_demos(
     start_world: np.ndarray,
 ) -> _SessionDemos:
     """Find, pose and retarget the demos of one session (replay is the caller's)."""
-    from watchdemo.demos.session_io import read_session
     from watchdemo.pose.calibration import calibrate, require_left_wrist
+    from watchdemo.record.session_io import read_session
 
     session = read_session(path)
     notes: list[str] = []

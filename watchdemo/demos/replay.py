@@ -17,6 +17,7 @@ from imitation.data.types import TrajectoryWithRew
 
 from watchdemo.envs.controllers import follow_path
 
+
 @dataclasses.dataclass(frozen=True)
 class ReplayResult:
     """One demo replayed in the env.

@@ -2,7 +2,7 @@
 
 Steps, each one plain and stated in the demo's record (nothing is corrected silently):
 
-1. Place: body frame to env world with the session's :class:`~watchdemo.demos.placement.Placement`
+1. Place: body frame to env world with the session's :class:`~watchdemo.core.placement.Placement`
    (shoulder position and facing; its scale and offset where the session states them).
 2. Smooth: resample onto a regular grid of the watch's clock and low-pass it forwards and
    backwards (zero phase: no lag, no overshoot at the ends).
@@ -25,7 +25,8 @@ import dataclasses
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from watchdemo.demos.placement import Placement
+from watchdemo.core.paths import minimum_jerk
+from watchdemo.core.placement import Placement
 from watchdemo.envs.controllers import CARRY_CLEARANCE
 from watchdemo.envs.goals import (
     BOARD_TOPS,
@@ -248,7 +249,7 @@ def anchor(path: np.ndarray, start: np.ndarray, goal: np.ndarray, span: slice | 
     """
     first, last = (0, len(path) - 1) if span is None else (span.start, span.stop - 1)
     s = np.clip((np.arange(len(path)) - first) / max(last - first, 1), 0.0, 1.0)[:, None]
-    weight = 10 * s**3 - 15 * s**4 + 6 * s**5
+    weight = minimum_jerk(s)
     return path + (1.0 - weight) * (start - path[first]) + weight * (goal - path[last])
 
 

@@ -21,15 +21,10 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from watchdemo.demos.placement import Placement
-from watchdemo.demos.protocol import IMU_INDEX
+from watchdemo.core.placement import Placement
+from watchdemo.core.rotations import quat_normalize, quat_to_matrix
 from watchdemo.demos.retarget import snap_goal
-from watchdemo.pose.rotations import quat_normalize, quat_to_matrix
-
-_GYRO = slice(IMU_INDEX["gyro_x"], IMU_INDEX["gyro_z"] + 1)
-_LACC = slice(IMU_INDEX["lacc_x"], IMU_INDEX["lacc_z"] + 1)
-_CLOCK = slice(IMU_INDEX["hour"], IMU_INDEX["nano"] + 1)
-_ROTVEC = slice(IMU_INDEX["rotvec_w"], IMU_INDEX["rotvec_z"] + 1)
+from watchdemo.record.protocol import CLOCK, GYRO, LACC, ROTVEC
 
 #: Window over which angular speed and linear acceleration are averaged to judge stillness.
 STILL_WINDOW_S = 0.2
@@ -109,7 +104,7 @@ def watch_time_s(fields: np.ndarray) -> np.ndarray:
     Times that span more than half a day must wrap midnight (sessions are far shorter), so then
     the morning's times are moved a day on; this holds whatever order the datagrams came in.
     """
-    clock = np.asarray(fields, dtype=np.float64)[:, _CLOCK]
+    clock = np.asarray(fields, dtype=np.float64)[:, CLOCK]
     seconds = clock[:, 0] * 3600.0 + clock[:, 1] * 60.0 + clock[:, 2] + clock[:, 3] * 1e-9
     if len(seconds) and seconds.max() - seconds.min() > 43200.0:
         seconds = seconds + 86400.0 * (seconds < 43200.0)
@@ -128,8 +123,8 @@ def still_mask(fields: np.ndarray, times_s: np.ndarray) -> np.ndarray:
     """``(N,)`` bool: the watch is still, judged on window means of angular speed and acceleration."""
     fields = np.asarray(fields, dtype=np.float64)
     width = max(int(round(STILL_WINDOW_S / max(float(np.median(np.diff(times_s))), 1e-3))), 1)
-    gyro = uniform_filter1d(np.linalg.norm(fields[:, _GYRO], axis=1), width, mode="nearest")
-    lacc = uniform_filter1d(np.linalg.norm(fields[:, _LACC], axis=1), width, mode="nearest")
+    gyro = uniform_filter1d(np.linalg.norm(fields[:, GYRO], axis=1), width, mode="nearest")
+    lacc = uniform_filter1d(np.linalg.norm(fields[:, LACC], axis=1), width, mode="nearest")
     return (gyro < STILL_GYRO_RAD_S) & (lacc < STILL_LACC_M_S2)
 
 
@@ -277,7 +272,7 @@ def _forearm_direction(fields: np.ndarray, start: int, stop: int) -> np.ndarray:
 
     It does not change with the forearm's twist, which people vary from rest to rest.
     """
-    quats = np.asarray(fields[start:stop, _ROTVEC], dtype=float)
+    quats = np.asarray(fields[start:stop, ROTVEC], dtype=float)
     quats = quats * np.where(quats @ quats[0] < 0.0, -1.0, 1.0)[:, None]
     direction = quat_to_matrix(quat_normalize(quats.mean(axis=0)))[:, 0]
     return direction / np.linalg.norm(direction)

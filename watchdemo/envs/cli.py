@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 
 #: Largest image the model's offscreen buffer holds.
 MAX_WIDTH, MAX_HEIGHT = 960, 720

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 
 #: Edge length of the cube, metres.
 CUBE_SIZE = 0.04

@@ -1,1 +1,1 @@
-"""policies stage of watchdemo."""
+"""policies: the learners (GAIL, BC, PPO, scripted), their run folders and their evaluation."""

@@ -1,4 +1,4 @@
-"""Subcommands of the policies stage: ``train``, ``eval``, ``convert`` and ``quickstart``.
+"""Subcommands of the policies stage: ``train``, ``eval`` and ``convert``.
 
 Nothing heavy is imported here: torch, MuJoCo and imitation load inside the handlers.
 """
@@ -11,7 +11,8 @@ import os
 import sys
 from pathlib import Path
 
-from watchdemo.errors import UserError
+from watchdemo.core.cli_options import positive_int
+from watchdemo.core.errors import UserError
 
 #: ``watchdemo train`` options that map one to one onto :class:`TrainConfig` fields.
 _CONFIG_OPTIONS = (
@@ -22,21 +23,10 @@ _CONFIG_OPTIONS = (
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``train``, ``eval``, ``convert`` and ``quickstart`` to ``subparsers``."""
+    """Add ``train``, ``eval`` and ``convert`` to ``subparsers``."""
     _register_train(subparsers)
     _register_eval(subparsers)
     _register_convert(subparsers)
-    _register_quickstart(subparsers)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def _register_train(subparsers: argparse._SubParsersAction) -> None:
@@ -57,7 +47,7 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
                         "'scripted' (via-point expert) or 'virtual' (the virtual human's true wrist paths)")
     parser.add_argument("--algo", choices=("gail", "bc", "ppo", "scripted"), help="learner (default gail)")
     parser.add_argument("--out", required=True, type=Path, help="run folder to write")
-    parser.add_argument("--timesteps", type=_positive_int, help="env steps of GAIL/PPO training (default 400000)")
+    parser.add_argument("--timesteps", type=positive_int, help="env steps of GAIL/PPO training (default 400000)")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint, "
                         "with its own settings (and its demos, unless --demos is given); --timesteps sets a new budget")
@@ -79,8 +69,8 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     aids.add_argument("--normalize", action=argparse.BooleanOptionalAction,
                       help="normalise the policy's and discriminator's observations (default on)")
     more = parser.add_argument_group("other settings")
-    more.add_argument("--bc-epochs", type=_positive_int, help="epochs of --algo bc (default 100)")
-    more.add_argument("--n-envs", type=_positive_int, help="parallel training envs (default 8)")
+    more.add_argument("--bc-epochs", type=positive_int, help="epochs of --algo bc (default 100)")
+    more.add_argument("--n-envs", type=positive_int, help="parallel training envs (default 8)")
     more.add_argument("--vec-env", choices=("dummy", "subproc"), help="envs in this process or one process each "
                       "(default dummy: faster on a 2-core machine)")
     more.add_argument("--train-goals", help="goal set the training envs draw from (default uniform:1000)")
@@ -228,31 +218,4 @@ def _convert(args: argparse.Namespace) -> int:
         print(f"converted {folder}: wrote {', '.join(written)}")
     print(f"eval and train --resume read the new files; {runs.PICKLED_POLICY} and {runs.PICKLED_NORMALIZER} "
           "can be deleted")
-    return 0
-
-
-def _register_quickstart(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser(
-        "quickstart",
-        help="the whole pipeline on the virtual watch: record six demos, build them, train GAIL and BC, evaluate",
-        description=(
-            "A first run, end to end, without a watch: a virtual person wearing a virtual watch calibrates and "
-            "demonstrates six placements over loopback UDP while the recorder writes them to an MCAP file; "
-            "the demos are built from the recording (pose model, retargeting, replay); GAIL and BC are trained "
-            "on them and evaluated on 50 unseen goals (uniform:50), with plots. About 10 minutes on 2 cores."
-        ),
-    )
-    parser.add_argument("--out", type=Path, default=Path("quickstart"), help="folder for everything (default ./quickstart)")
-    parser.add_argument("--timesteps", type=_positive_int, help="GAIL training steps (default: the quickstart budget)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the virtual person and of training (default 0)")
-    parser.add_argument("--json", action="store_true", help="print the results as one JSON line, last")
-    parser.set_defaults(func=_quickstart)
-
-
-def _quickstart(args: argparse.Namespace) -> int:
-    from watchdemo.policies.quickstart import run_quickstart
-
-    report = run_quickstart(args.out, seed=args.seed, timesteps=args.timesteps, log=sys.stderr)
-    if args.json:
-        print(json.dumps(report))
     return 0

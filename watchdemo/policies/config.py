@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 
 #: Learners that ``watchdemo train --algo`` knows.
 ALGOS = ("gail", "bc", "ppo", "scripted")

@@ -15,8 +15,8 @@ from pathlib import Path
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+from watchdemo.core.errors import UserError
 from watchdemo.envs import make_env
-from watchdemo.errors import UserError
 from watchdemo.policies import runs, serialization
 
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.policies import layout
 
 #: Names of the built-in demo sets.
@@ -94,7 +94,7 @@ def demo_paths(truth: dict, placement: Any, control_hz: float = 10.0) -> list[np
 
 def human_path(goal: np.ndarray, seed: int, control_hz: float = 10.0) -> np.ndarray:
     """The virtual human's (subject ``seed``) wrist path to ``goal``, sampled at ``control_hz``."""
-    from watchdemo.pose.virtual_session import make_session
+    from watchdemo.sim.virtual_session import make_session
 
     session = make_session(task="shelf", goals_world=np.atleast_2d(goal), seed=seed, send_calibration=False)
     return demo_paths(session.truth, session.placement, control_hz)[0]

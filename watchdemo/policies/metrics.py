@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from watchdemo.core.paths import resample_by_length
+
 #: Points each path is resampled to (evenly by arc length) before DTW, so speed does not count.
 DTW_POINTS = 50
 
@@ -20,15 +22,6 @@ def mean_jerk(path: np.ndarray, dt: float) -> float:
     return float(np.linalg.norm(np.diff(path, n=3, axis=0), axis=1).mean() / dt**3)
 
 
-def resample_by_length(path: np.ndarray, points: int = DTW_POINTS) -> np.ndarray:
-    """``points`` positions evenly spaced along ``path``'s arc length (its ends included)."""
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-    if along[-1] == 0:
-        return np.repeat(path[:1], points, axis=0)
-    ticks = np.linspace(0.0, along[-1], points)
-    return np.column_stack([np.interp(ticks, along, path[:, k]) for k in range(path.shape[1])])
-
-
 def dtw_distance(a: np.ndarray, b: np.ndarray) -> float:
     """Dynamic-time-warping distance of two paths: mean distance (m) between matched points.
 
@@ -36,7 +29,7 @@ def dtw_distance(a: np.ndarray, b: np.ndarray) -> float:
     compares shapes, not speeds. The cost is the optimal warping's summed point distances divided
     by the number of matched pairs on it.
     """
-    a, b = resample_by_length(np.asarray(a, float)), resample_by_length(np.asarray(b, float))
+    a, b = resample_by_length(np.asarray(a, float), DTW_POINTS), resample_by_length(np.asarray(b, float), DTW_POINTS)
     cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
     n, m = cost.shape
     total = np.full((n + 1, m + 1), np.inf)

@@ -32,7 +32,6 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from watchdemo.policies import layout
 
-
 #: Axes the task term may measure the distance along.
 TASK_AXES = {"xy": 2, "xyz": 3}
 

@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.policies.config import TrainConfig
 
 CONFIG = "config.json"

@@ -23,7 +23,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.policies import runs
 from watchdemo.policies.config import save_json
 

@@ -27,9 +27,14 @@ from imitation.util.networks import RunningNorm
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import (
+    DummyVecEnv,
+    SubprocVecEnv,
+    VecEnv,
+    VecNormalize,
+)
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.policies import runs, serialization
 from watchdemo.policies.augment import relabel
 from watchdemo.policies.config import TrainConfig, save_json

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 
 #: Episodes shown and frame size of a video.
 VIDEO_GOALS = 4

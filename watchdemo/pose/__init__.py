@@ -1,1 +1,1 @@
-"""pose stage of watchdemo."""
+"""pose: arm pose from the watch: calibration, features, models, training, inference, evaluation."""

@@ -30,17 +30,20 @@ import dataclasses
 
 import numpy as np
 
-from watchdemo.demos.protocol import HPA_PER_METRE, IMU_INDEX
-from watchdemo.errors import UserError
-from watchdemo.pose.rotations import heading, quat_normalize, quat_to_matrix, rot_z
+from watchdemo.core.errors import UserError
+from watchdemo.core.rotations import heading, quat_normalize, quat_to_matrix, rot_z
+from watchdemo.record.protocol import (
+    CAL_QUAT,
+    CONVENTIONS,
+    GRAV,
+    GYRO,
+    HPA_PER_METRE,
+    IMU_INDEX,
+    LEVEL_GRAVITY_Z,
+    LEVEL_WINDOW_S,
+    ROTVEC,
+)
 
-#: Calibration conventions, by app release (see the module docstring).
-CONVENTIONS = ("current", "older")
-
-_ROTVEC = slice(IMU_INDEX["rotvec_w"], IMU_INDEX["rotvec_z"] + 1)
-_FORWARD = slice(IMU_INDEX["fwd_w"], IMU_INDEX["fwd_z"] + 1)
-_GYRO = slice(IMU_INDEX["gyro_x"], IMU_INDEX["gyro_z"] + 1)
-_GRAV = slice(IMU_INDEX["grav_x"], IMU_INDEX["grav_z"] + 1)
 _PRESSURE = IMU_INDEX["pressure"]
 _CAL_PRESSURE = IMU_INDEX["cal_pressure"]
 _DT = IMU_INDEX["dt"]
@@ -65,10 +68,6 @@ WRIST_SIDEWAYS_MIN = 0.25
 #: How far the older releases' chest-height pressure reference lies above the current app's level
 #: hold, for the virtual people (0.12 +- 0.05 m, ``level_hold_joints`` against ``chest_pose``).
 CHEST_ABOVE_LEVEL_HOLD_M = 0.12
-#: The current app's level test: gravity z at least this, m/s^2 (see the watch app's source).
-LEVEL_GRAVITY_Z = 9.75
-#: Its calibration window, seconds of level hold.
-LEVEL_WINDOW_S = 0.1
 #: The current app streams from the end of its level hold: only this start of a recording is
 #: searched for it.
 LEVEL_SEARCH_S = 2.0
@@ -133,7 +132,7 @@ def reference_pressure(cal_pressure_hpa: float, convention: str) -> float:
 
 def _carries_calibration(fields: np.ndarray) -> np.ndarray:
     """Per row: whether fields 23..27 hold a calibration (not the app's "none" values)."""
-    forward = fields[:, _FORWARD].astype(float)
+    forward = fields[:, CAL_QUAT].astype(float)
     return (fields[:, _CAL_PRESSURE] != 0.0) | np.any(forward != np.array([1.0, 0.0, 0.0, 0.0]), axis=1)
 
 
@@ -150,7 +149,7 @@ def calibration_from_fields(fields: np.ndarray, convention: str = "current") -> 
         return None
     row = fields[int(np.argmax(sent))]
     return Calibration(
-        heading_rad=facing_heading(row[_FORWARD], convention),
+        heading_rad=facing_heading(row[CAL_QUAT], convention),
         reference_pressure_hpa=reference_pressure(row[_CAL_PRESSURE], convention),
         convention=convention,
         source="watch",
@@ -159,7 +158,7 @@ def calibration_from_fields(fields: np.ndarray, convention: str = "current") -> 
 
 def calibration_changes(fields: np.ndarray) -> np.ndarray:
     """Rows at which the sent calibration (fields 23..27) changes from the row before."""
-    block = np.asarray(fields)[:, _FORWARD.start : _CAL_PRESSURE + 1]
+    block = np.asarray(fields)[:, CAL_QUAT.start : _CAL_PRESSURE + 1]
     changed = np.any(block[1:] != block[:-1], axis=1) & _carries_calibration(np.asarray(fields))[:-1]
     return np.flatnonzero(changed) + 1
 
@@ -179,7 +178,7 @@ def infer_convention(fields: np.ndarray) -> tuple[str | None, str]:
     if not sent[0]:
         return "older", "its first datagrams carry no calibration, which the current app always sends"
     first = fields[0]
-    now, calibration = quat_normalize(first[_ROTVEC]), quat_normalize(first[_FORWARD])
+    now, calibration = quat_normalize(first[ROTVEC]), quat_normalize(first[CAL_QUAT])
     angle = np.degrees(2 * np.arccos(np.clip(abs(now @ calibration), 0.0, 1.0)))
     level = first[_GRAV_Z]
     if angle <= START_POSE_MAX_DEG and level >= START_LEVEL_GRAVITY_Z:
@@ -201,7 +200,7 @@ def still_holds(fields: np.ndarray, min_hold_s: float = MIN_HOLD_S) -> list[tupl
     # so single noisy datagrams neither break a hold nor make one.
     width = max(int(round(0.25 / np.median(dt))), 1)
     kernel = np.ones(width) / width
-    smooth = np.stack([np.convolve(fields[:, k], kernel, mode="same") for k in range(_GYRO.start, _GYRO.stop)], 1)
+    smooth = np.stack([np.convolve(fields[:, k], kernel, mode="same") for k in range(GYRO.start, GYRO.stop)], 1)
     still = np.concatenate([[False], np.linalg.norm(smooth, axis=1) < STILL_GYRO_RAD_S, [False]])
     edges = np.flatnonzero(np.diff(still.astype(int)))
     stretches: list[list[int]] = []
@@ -225,7 +224,7 @@ def calibration_holds(fields: np.ndarray) -> tuple[slice, slice] | None:
     holds = [h for h in still_holds(fields) if elapsed[h[0]] < SEARCH_S]
     for (chest_start, chest_stop), (fwd_start, fwd_stop) in zip(holds, holds[1:]):
         gap = elapsed[fwd_start] - elapsed[chest_stop - 1]
-        gravity = fields[fwd_start:fwd_stop, _GRAV].mean(axis=0)
+        gravity = fields[fwd_start:fwd_stop, GRAV].mean(axis=0)
         level = abs(gravity[0]) < FORWARD_PITCH_MAX * np.linalg.norm(gravity)
         if gap <= MAX_GAP_S and level:
             return _middle(chest_start, chest_stop), _middle(fwd_start, fwd_stop)
@@ -263,7 +262,7 @@ def estimate_calibration(fields: np.ndarray, convention: str = "current") -> Cal
                 "the recording carries no calibration and none could be found in it: hold the watch level to the "
                 "ground and parallel to the hip until the app shows 'Posture Good', then start streaming"
             )
-        quat, pressure = _average_quaternion(fields[hold, _ROTVEC]), fields[hold, _PRESSURE].mean()
+        quat, pressure = _average_quaternion(fields[hold, ROTVEC]), fields[hold, _PRESSURE].mean()
     else:
         holds = calibration_holds(fields)
         if holds is None:
@@ -272,7 +271,7 @@ def estimate_calibration(fields: np.ndarray, convention: str = "current") -> Cal
                 "(hold it at chest height, then stretch the arm forward, 3 s each) at the start of the recording"
             )
         chest, forward = holds
-        quat, pressure = _average_quaternion(fields[forward, _ROTVEC]), fields[chest, _PRESSURE].mean()
+        quat, pressure = _average_quaternion(fields[forward, ROTVEC]), fields[chest, _PRESSURE].mean()
     return Calibration(
         heading_rad=facing_heading(quat, convention),
         reference_pressure_hpa=reference_pressure(pressure, convention),
@@ -295,14 +294,14 @@ def worn_wrist(fields: np.ndarray, calibration: Calibration) -> str | None:
     """
     fields = np.asarray(fields, dtype=float)
     if calibration.convention == "current":
-        forward = calibration.orientation(fields[:, _ROTVEC])[:, 0, 0].mean()
+        forward = calibration.orientation(fields[:, ROTVEC])[:, 0, 0].mean()
         if forward >= WRIST_FORWARD_MIN:
             return "left"
         return "right" if forward <= -WRIST_FORWARD_MIN else None
     holds = calibration_holds(fields)
     if holds is None:
         return None
-    forearm = calibration.orientation(_average_quaternion(fields[holds[0], _ROTVEC]))[:, 0]
+    forearm = calibration.orientation(_average_quaternion(fields[holds[0], ROTVEC]))[:, 0]
     if forearm[1] <= -WRIST_SIDEWAYS_MIN:
         return "left"
     if forearm[1] >= WRIST_SIDEWAYS_MIN:
@@ -349,7 +348,7 @@ def calibrate(fields: np.ndarray, app_version: str | None = None) -> Calibration
 
 def _turn_deg(row: np.ndarray, calibration: Calibration) -> float:
     """How far the facing direction of a row's sent calibration is from ``calibration``'s, degrees."""
-    turn = facing_heading(row[_FORWARD], calibration.convention) - calibration.heading_rad
+    turn = facing_heading(row[CAL_QUAT], calibration.convention) - calibration.heading_rad
     return float(abs(np.degrees(np.angle(np.exp(1j * turn)))))
 
 

@@ -8,7 +8,8 @@ import math
 import sys
 from pathlib import Path
 
-from watchdemo.errors import UserError
+from watchdemo.core.cli_options import count, positive_int
+from watchdemo.core.errors import UserError
 
 TARGET_CHOICES = ("sixd", "quat", "xyz", "polar")
 
@@ -38,18 +39,6 @@ def _missing(parser: argparse.ArgumentParser) -> int:
     return 2
 
 
-def _positive_int(text: str) -> int:
-    if not text.isdigit() or int(text) < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive integer")
-    return int(text)
-
-
-def _count(text: str) -> int:
-    if not text.isdigit():
-        raise argparse.ArgumentTypeError(f"{text!r} is not a non-negative integer")
-    return int(text)
-
-
 def _positive(text: str) -> float:
     try:
         value = float(text)
@@ -71,7 +60,7 @@ def _data_options(parser: argparse.ArgumentParser, subjects: int, what: str) -> 
                        help="virtual subjects, or CSV files in the seed authors' format (default: %(default)s)")
     group.add_argument("--csv", type=Path, nargs="+", default=None, metavar="PATH",
                        help="CSV files or directories of them (with --data csv); one subject per file")
-    group.add_argument("--subjects", type=_positive_int, default=subjects,
+    group.add_argument("--subjects", type=positive_int, default=subjects,
                        help=f"virtual {what} subjects (default: %(default)s)")
     group.add_argument("--seconds", type=_positive, default=90.0,
                        help="seconds of natural random motion per virtual subject (default: %(default)s)")
@@ -101,26 +90,26 @@ def _register_train(commands: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--out", type=Path, required=True, metavar="MODEL.pt", help="model file to write")
     _data_options(parser, subjects=100, what="training")
-    parser.add_argument("--shelf-goals", type=_count, default=3,
+    parser.add_argument("--shelf-goals", type=count, default=3,
                         help="reach-and-place demos per virtual subject (default: %(default)s)")
-    parser.add_argument("--val-subjects", type=_positive_int, default=10, help="virtual validation subjects (default: %(default)s)")
+    parser.add_argument("--val-subjects", type=positive_int, default=10, help="virtual validation subjects (default: %(default)s)")
     model = parser.add_argument_group("model")
     model.add_argument("--arch", choices=("lstm", "ff"), default="lstm", help="network (default: %(default)s)")
     model.add_argument("--target", choices=TARGET_CHOICES, default="sixd", help="prediction target (default: %(default)s)")
-    model.add_argument("--window", type=_positive_int, default=8, help="datagrams per LSTM window (default: %(default)s)")
+    model.add_argument("--window", type=positive_int, default=8, help="datagrams per LSTM window (default: %(default)s)")
     model.add_argument("--stateful", action="store_true",
                        help="LSTM that carries its state along the whole recording instead of windows (as the default model)")
-    model.add_argument("--hidden", type=_positive_int, default=64, help="LSTM units per layer (default: %(default)s)")
+    model.add_argument("--hidden", type=positive_int, default=64, help="LSTM units per layer (default: %(default)s)")
     model.add_argument("--no-arm-lengths", action="store_true", help="do not give the arm lengths as inputs")
     fit = parser.add_argument_group("optimisation")
-    fit.add_argument("--epochs", type=_positive_int, default=200, help="at most this many epochs (default: %(default)s)")
-    fit.add_argument("--patience", type=_positive_int, default=10, help="stop after this many epochs without improvement (default: %(default)s)")
+    fit.add_argument("--epochs", type=positive_int, default=200, help="at most this many epochs (default: %(default)s)")
+    fit.add_argument("--patience", type=positive_int, default=10, help="stop after this many epochs without improvement (default: %(default)s)")
     fit.add_argument("--lr", type=_positive, default=1e-3, help="Adam learning rate (default: %(default)s)")
-    fit.add_argument("--batch-size", type=_positive_int, default=512, help="(default: %(default)s)")
-    fit.add_argument("--rows-per-epoch", type=_positive_int, default=200_000, help="windows per epoch (default: %(default)s)")
+    fit.add_argument("--batch-size", type=positive_int, default=512, help="(default: %(default)s)")
+    fit.add_argument("--rows-per-epoch", type=positive_int, default=200_000, help="windows per epoch (default: %(default)s)")
     fit.add_argument("--minutes", type=_positive, default=None, help="stop after this many minutes of training")
     fit.add_argument("--seed", type=int, default=0, help="seed of the initialisation and batches (default: %(default)s)")
-    fit.add_argument("--threads", type=_positive_int, default=1, help="CPU threads for torch (default: %(default)s)")
+    fit.add_argument("--threads", type=positive_int, default=1, help="CPU threads for torch (default: %(default)s)")
     parser.set_defaults(func=_train)
 
 
@@ -201,11 +190,11 @@ def _register_eval(commands: argparse._SubParsersAction) -> None:
     )
     _model_option(parser)
     _data_options(parser, subjects=10, what="evaluation")
-    parser.add_argument("--seed", type=_count, default=0, help="which draw of held-out virtual subjects (default: %(default)s)")
-    parser.add_argument("--mc-samples", type=_count, default=30, help="MC dropout samples per datagram; 0: dropout off (default: %(default)s)")
+    parser.add_argument("--seed", type=count, default=0, help="which draw of held-out virtual subjects (default: %(default)s)")
+    parser.add_argument("--mc-samples", type=count, default=30, help="MC dropout samples per datagram; 0: dropout off (default: %(default)s)")
     parser.add_argument("--plots", type=Path, default=None, metavar="DIR", help="write the error histogram here")
     parser.add_argument("--json", action="store_true", help="print the metrics as one JSON line last")
-    parser.add_argument("--threads", type=_positive_int, default=1, help="CPU threads for torch (default: %(default)s)")
+    parser.add_argument("--threads", type=positive_int, default=1, help="CPU threads for torch (default: %(default)s)")
     parser.set_defaults(func=_eval)
 
 
@@ -220,7 +209,11 @@ def _eval(args: argparse.Namespace) -> int:
 
         data = import_csv_files(_csv_paths(args))
     else:
-        from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+        from watchdemo.pose.synthetic import (
+            SyntheticSpec,
+            subject_seeds,
+            synthetic_dataset,
+        )
 
         seeds = subject_seeds("eval", args.subjects, seed=args.seed)
         data = synthetic_dataset(seeds, SyntheticSpec(random_seconds=args.seconds, shelf_goals=0))
@@ -260,11 +253,11 @@ def _register_run(commands: argparse._SubParsersAction) -> None:
     parser.add_argument("session", type=Path, metavar="S.mcap", help="session file")
     parser.add_argument("--out", type=Path, default=None, metavar="OUT.mcap", help="write here instead of rewriting S.mcap")
     _model_option(parser)
-    parser.add_argument("--mc-samples", type=_count, default=30, help="MC dropout samples per datagram (default: %(default)s)")
+    parser.add_argument("--mc-samples", type=count, default=30, help="MC dropout samples per datagram (default: %(default)s)")
     parser.add_argument("--samples", action="store_true", help="also write the MC samples (/pose/samples)")
     parser.add_argument("--upper-arm", type=_positive, default=None, metavar="M", help="shoulder-to-elbow length, metres")
     parser.add_argument("--lower-arm", type=_positive, default=None, metavar="M", help="elbow-to-wrist length, metres")
-    parser.add_argument("--threads", type=_positive_int, default=1, help="CPU threads for torch (default: %(default)s)")
+    parser.add_argument("--threads", type=positive_int, default=1, help="CPU threads for torch (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=_run)
 
@@ -305,9 +298,9 @@ def _register_bench(commands: argparse._SubParsersAction) -> None:
         ),
     )
     _model_option(parser)
-    parser.add_argument("--mc-samples", type=_count, default=150, help="MC dropout samples per prediction (default: %(default)s)")
+    parser.add_argument("--mc-samples", type=count, default=150, help="MC dropout samples per prediction (default: %(default)s)")
     parser.add_argument("--seconds", type=_positive, default=20.0, help="seconds of virtual watch data to stream (default: %(default)s)")
-    parser.add_argument("--threads", type=_positive_int, default=1, help="CPU threads for torch (default: %(default)s)")
+    parser.add_argument("--threads", type=positive_int, default=1, help="CPU threads for torch (default: %(default)s)")
     parser.add_argument("--json", action="store_true", help="print the figures as one JSON line last")
     parser.set_defaults(func=_bench)
 
@@ -315,7 +308,7 @@ def _register_bench(commands: argparse._SubParsersAction) -> None:
 def _bench(args: argparse.Namespace) -> int:
     from watchdemo.pose.benchmark import benchmark_streaming
     from watchdemo.pose.inference import PosePredictor
-    from watchdemo.pose.virtual_session import make_session
+    from watchdemo.sim.virtual_session import make_session
 
     _threads(args)
     predictor = PosePredictor.load(args.model)
@@ -343,9 +336,9 @@ def _register_export(commands: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("--out", type=Path, required=True, metavar="DIR", help="directory to write the CSV files to")
-    parser.add_argument("--subjects", type=_positive_int, default=5, help="virtual subjects (default: %(default)s)")
+    parser.add_argument("--subjects", type=positive_int, default=5, help="virtual subjects (default: %(default)s)")
     parser.add_argument("--seconds", type=_positive, default=60.0, help="seconds of random motion each (default: %(default)s)")
-    parser.add_argument("--shelf-goals", type=_count, default=0, help="reach-and-place demos each (default: %(default)s)")
+    parser.add_argument("--shelf-goals", type=count, default=0, help="reach-and-place demos each (default: %(default)s)")
     parser.add_argument("--split", choices=("train", "val", "eval"), default="train",
                         help="seed range the subjects come from (default: %(default)s)")
     parser.set_defaults(func=_export)

@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from watchdemo.pose.kinematics import arm_positions
+from watchdemo.core.kinematics import arm_positions
 
 
 @dataclasses.dataclass

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from watchdemo.demos.protocol import IMU_INDEX
+from watchdemo.core.rotations import matrix_to_sixd
 from watchdemo.pose.calibration import Calibration
-from watchdemo.pose.rotations import matrix_to_sixd
+from watchdemo.record.protocol import GRAV, IMU_INDEX, ROTVEC
 
 WATCH_FEATURES: tuple[str, ...] = (
     "dt",
@@ -30,8 +30,6 @@ WATCH_FEATURES: tuple[str, ...] = (
 ARM_FEATURES: tuple[str, ...] = ("upper_arm_m", "lower_arm_m")
 
 _IMU_BLOCK = slice(IMU_INDEX["gyro_x"], IMU_INDEX["lacc_z"] + 1)  # gyro, lvel, lacc: contiguous
-_GRAV = slice(IMU_INDEX["grav_x"], IMU_INDEX["grav_z"] + 1)
-_ROTVEC = slice(IMU_INDEX["rotvec_w"], IMU_INDEX["rotvec_z"] + 1)
 
 
 def feature_names(with_arm_lengths: bool) -> tuple[str, ...]:
@@ -42,12 +40,12 @@ def feature_names(with_arm_lengths: bool) -> tuple[str, ...]:
 def watch_features(fields: np.ndarray, calibration: Calibration) -> np.ndarray:
     """The 20 watch features ``(N, 20)`` float32 of datagrams ``(N, 28)``."""
     fields = np.asarray(fields, dtype=float)
-    orientation = calibration.orientation(fields[:, _ROTVEC])
+    orientation = calibration.orientation(fields[:, ROTVEC])
     return np.concatenate(
         [
             fields[:, IMU_INDEX["dt"], None],
             fields[:, _IMU_BLOCK],
-            fields[:, _GRAV],
+            fields[:, GRAV],
             matrix_to_sixd(orientation),
             calibration.relative_pressure(fields[:, IMU_INDEX["pressure"]])[:, None],
         ],

@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from watchdemo.demos.protocol import IMU_INDEX
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.pose.calibration import Calibration, calibrate, calibration_from_fields
 from watchdemo.pose.features import WATCH_FEATURES, session_features, window_indices
 from watchdemo.pose.models import PoseModel
 from watchdemo.pose.targets import decode_positions
+from watchdemo.record.protocol import IMU_INDEX
 
 #: Where the shipped default model lives inside the package.
 DEFAULT_MODEL = "default_model.pt"

@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from watchdemo.demos.session_io import SessionWriter, copy_messages, read_session
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
 from watchdemo.pose.calibration import calibrate, require_left_wrist
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
 from watchdemo.pose.scene import arm_scene, body_transform
+from watchdemo.record.session_io import SessionWriter, copy_messages, read_session
 
 TOPIC_ARM = "/pose/arm"
 TOPIC_SAMPLES = "/pose/samples"

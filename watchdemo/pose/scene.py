@@ -22,7 +22,7 @@ from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
 
-from watchdemo.demos.placement import Placement
+from watchdemo.core.placement import Placement
 
 BODY_FRAME = "body"
 WORLD_FRAME = "world"

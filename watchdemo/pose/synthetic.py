@@ -1,7 +1,7 @@
 """Pose training and test data from many virtual subjects, with subjects as the unit of splitting.
 
 Every virtual subject (arm lengths, watch mounting, sensor noise and bias, pressure on the day,
-heading: all drawn by :func:`watchdemo.pose.virtual_human.sample_subject`) is identified by one
+heading: all drawn by :func:`watchdemo.sim.virtual_human.sample_subject`) is identified by one
 integer *subject seed*. The three splits draw from disjoint seed ranges, so no held-out subject,
 nor any of its motion or noise, is ever seen in training:
 
@@ -21,13 +21,13 @@ import dataclasses
 import numpy as np
 from tqdm.auto import tqdm
 
-from watchdemo.demos.placement import DEFAULT_PLACEMENT, Placement
+from watchdemo.core.placement import DEFAULT_PLACEMENT, Placement
+from watchdemo.core.rotations import quat_to_matrix
 from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.dataset import PoseDataset
 from watchdemo.pose.features import session_features
-from watchdemo.pose.rotations import quat_to_matrix
-from watchdemo.pose.virtual_human import sample_subject
-from watchdemo.pose.virtual_session import PHASES, VirtualSession, make_session
+from watchdemo.sim.virtual_human import sample_subject
+from watchdemo.sim.virtual_session import PHASES, VirtualSession, make_session
 
 SPLIT_SEED_BASES = {"train": 0, "val": 100_000, "eval": 1_000_000}
 #: Subjects per split range, and per eval seed.

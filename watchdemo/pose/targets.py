@@ -13,8 +13,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from watchdemo.pose.kinematics import arm_positions
-from watchdemo.pose.rotations import matrix_to_quat, matrix_to_sixd, quat_to_matrix, sixd_to_matrix
+from watchdemo.core.kinematics import arm_positions
+from watchdemo.core.rotations import (
+    matrix_to_quat,
+    matrix_to_sixd,
+    quat_to_matrix,
+    sixd_to_matrix,
+)
 
 TARGET_SIZES: dict[str, int] = {"sixd": 12, "quat": 8, "xyz": 6, "polar": 4}
 TARGETS: tuple[str, ...] = tuple(TARGET_SIZES)

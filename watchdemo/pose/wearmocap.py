@@ -28,9 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
+from watchdemo.core.rotations import matrix_to_sixd, sixd_to_matrix
 from watchdemo.pose.dataset import PoseDataset
-from watchdemo.pose.rotations import matrix_to_sixd, sixd_to_matrix
 
 _XYZ = ("x", "y", "z")
 INPUT_COLUMNS: tuple[str, ...] = (

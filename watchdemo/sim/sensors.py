@@ -25,19 +25,30 @@ import datetime
 
 import numpy as np
 
-from watchdemo.demos.protocol import HPA_PER_METRE, IMU_INDEX
-from watchdemo.pose.rotations import matrix_to_quat, quat_multiply, quat_normalize, rot_z
-from watchdemo.pose.virtual_human import MOTION_RATE_HZ, ArmMotion, Phase, Subject
+from watchdemo.core.rotations import (
+    matrix_to_quat,
+    quat_multiply,
+    quat_normalize,
+    rot_z,
+)
+from watchdemo.record.protocol import (
+    CAL_QUAT,
+    CLOCK,
+    GRAV,
+    GYRO,
+    HPA_PER_METRE,
+    IMU_INDEX,
+    LACC,
+    LEVEL_GRAVITY_Z,
+    LEVEL_WINDOW_S,
+    LVEL,
+    ROTVEC,
+)
+from watchdemo.sim.virtual_human import MOTION_RATE_HZ, ArmMotion, Phase, Subject
 
 GRAVITY = 9.81
 BAROMETER_RATE_HZ = 25.0
-#: The current app's level test: the gravity sensor's z reading at least this (screen up, within 6.3 deg).
-LEVEL_GRAVITY_Z = 9.75
-#: The current app averages each calibration over this long a stretch of level hold.
-LEVEL_WINDOW_S = 0.1
 
-_ROTVEC = slice(IMU_INDEX["rotvec_w"], IMU_INDEX["rotvec_z"] + 1)
-_CAL_QUAT = slice(IMU_INDEX["fwd_w"], IMU_INDEX["fwd_z"] + 1)
 _PRESSURE, _CAL_PRESSURE = IMU_INDEX["pressure"], IMU_INDEX["cal_pressure"]
 UNCALIBRATED_FORWARD = np.array([1.0, 0.0, 0.0, 0.0])
 #: Reflection of the body frame through its sagittal plane (left arm into right arm).
@@ -148,17 +159,17 @@ def simulate_watch(
     pressure = _barometer(watch_position[:, 2], dt_grid, times, subject, rng)
 
     fields = np.zeros((count, 28), dtype=np.float64)
-    fields[:, 0] = np.minimum(intervals, 1.0)
-    fields[0, 0] = 1.0
-    fields[:, 1:5] = watch_clock_fields(start_clock, times)
-    fields[:, 5:9] = rotvec
-    fields[:, 9] = sensor.rotvec_confidence
-    fields[:, 10:13] = gyro
-    fields[:, 13:16] = lvel
-    fields[:, 16:19] = lacc
-    fields[:, 19] = pressure
-    fields[:, 20:23] = gravity
-    fields[:, 23:27] = UNCALIBRATED_FORWARD
+    fields[:, IMU_INDEX["dt"]] = np.minimum(intervals, 1.0)
+    fields[0, IMU_INDEX["dt"]] = 1.0
+    fields[:, CLOCK] = watch_clock_fields(start_clock, times)
+    fields[:, ROTVEC] = rotvec
+    fields[:, IMU_INDEX["rotvec_conf"]] = sensor.rotvec_confidence
+    fields[:, GYRO] = gyro
+    fields[:, LVEL] = lvel
+    fields[:, LACC] = lacc
+    fields[:, _PRESSURE] = pressure
+    fields[:, GRAV] = gravity
+    fields[:, CAL_QUAT] = UNCALIBRATED_FORWARD
     return WatchStream(fields=fields.astype(np.float32), send_time_s=times, sample_index=index)
 
 
@@ -191,7 +202,7 @@ def apply_two_step_calibration(fields: np.ndarray, phase: np.ndarray) -> None:
     chest_rows = _first_seconds(fields, chest, 3.0)
     forward_rows = _first_seconds(fields, forward, 3.0)
     done = np.flatnonzero(forward)[-1] + 1
-    fields[done:, _CAL_QUAT] = _mean_quaternion(fields[forward_rows, _ROTVEC])
+    fields[done:, CAL_QUAT] = _mean_quaternion(fields[forward_rows, ROTVEC])
     fields[done:, _CAL_PRESSURE] = fields[chest_rows, _PRESSURE].mean()
 
 
@@ -241,7 +252,7 @@ def apply_level_calibration(fields: np.ndarray, times_s: np.ndarray, stream_star
         if number < len(windows):
             rows = windows[number]
             since = max(first, rows[-1] + 1) if number > before[-1] else first
-            fields[since:, _CAL_QUAT] = _mean_quaternion(fields[rows, _ROTVEC])
+            fields[since:, CAL_QUAT] = _mean_quaternion(fields[rows, ROTVEC])
             fields[since:, _CAL_PRESSURE] = fields[rows, _PRESSURE].mean()
     return first
 
@@ -255,5 +266,5 @@ def _mean_quaternion(quats: np.ndarray) -> np.ndarray:
 def _first_seconds(fields: np.ndarray, mask: np.ndarray, seconds: float) -> np.ndarray:
     """Rows of ``mask`` within the first ``seconds`` (by the dt field) of that phase."""
     rows = np.flatnonzero(mask)
-    elapsed = np.cumsum(fields[rows, 0])
+    elapsed = np.cumsum(fields[rows, IMU_INDEX["dt"]])
     return rows[elapsed <= seconds + 1e-9]

@@ -63,9 +63,9 @@ from mcap.records import (
 from mcap.writer import CompressionType, Writer
 
 from watchdemo import __version__
-from watchdemo.demos import protocol
-from watchdemo.demos.placement import DEFAULT_PLACEMENT, Placement
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
+from watchdemo.core.placement import DEFAULT_PLACEMENT, Placement
+from watchdemo.record import protocol
 
 TOPIC_IMU_RAW = "/watch/imu_raw"
 TOPIC_IMU = "/watch/imu"

@@ -16,8 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from watchdemo.demos import protocol
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
+from watchdemo.record import protocol
 
 #: Frequency and amplitude of the tone sent on the audio stream.
 AUDIO_TONE_HZ = 440.0

@@ -54,6 +54,22 @@ IMU_FIELDS: tuple[str, ...] = tuple(name for name, _ in IMU_FIELD_DOCS)
 #: Column of each field in an ``(N, 28)`` array of samples.
 IMU_INDEX: dict[str, int] = {name: i for i, name in enumerate(IMU_FIELDS)}
 
+
+
+def field_slice(first: str, last: str) -> slice:
+    """Columns ``first`` to ``last`` (inclusive) of an ``(N, 28)`` array of samples."""
+    return slice(IMU_INDEX[first], IMU_INDEX[last] + 1)
+
+
+#: The multi-column fields, as column slices.
+CLOCK = field_slice("hour", "nano")
+ROTVEC = field_slice("rotvec_w", "rotvec_z")
+GYRO = field_slice("gyro_x", "gyro_z")
+LVEL = field_slice("lvel_x", "lvel_z")
+LACC = field_slice("lacc_x", "lacc_z")
+GRAV = field_slice("grav_x", "grav_z")
+CAL_QUAT = field_slice("fwd_w", "fwd_z")
+
 ImuSample = NamedTuple("ImuSample", [(name, float) for name in IMU_FIELDS])
 ImuSample.__doc__ = "One decoded IMU datagram: the 28 fields of :data:`IMU_FIELDS`, by name."
 
@@ -65,6 +81,14 @@ IMU_WIRE_DTYPE = np.dtype(">f4")
 
 #: Near sea level, pressure falls by about this much per metre of height.
 HPA_PER_METRE = 0.12
+
+#: The app releases' calibration conventions (``docs/watch-protocol.md``, "Calibration"): "current"
+#: (a level hold across the body before streaming), "older" (chest height, then arm forward).
+CONVENTIONS = ("current", "older")
+#: The current app's level test: the gravity sensor's z reading at least this (screen up, within 6.3 deg).
+LEVEL_GRAVITY_Z = 9.75
+#: The current app averages each calibration over this long a stretch of level hold.
+LEVEL_WINDOW_S = 0.1
 
 AUDIO_PORT = 65001
 AUDIO_DATAGRAM_SIZE = 2048

@@ -7,7 +7,7 @@ segment rotations in the body frame plus a phase label per sample. :class:`Motio
 motions from holds, joint-space moves (natural random motion) and Cartesian wrist paths
 (reach-and-place arcs), always continuing smoothly from where the arm is.
 
-The sensor model that turns a motion into watch datagrams lives in :mod:`watchdemo.pose.sensors`.
+The sensor model that turns a motion into watch datagrams lives in :mod:`watchdemo.sim.sensors`.
 """
 
 from __future__ import annotations
@@ -17,16 +17,17 @@ import enum
 
 import numpy as np
 
-from watchdemo.pose.kinematics import (
+from watchdemo.core.kinematics import (
     JOINT_LIMITS,
     arm_positions,
+    elbow_circle,
     joint_rotations,
     joints_from_rotations,
     segment_rotation,
-    elbow_circle,
     swivel_ik,
 )
-from watchdemo.pose.rotations import rot_x, rot_y, rot_z
+from watchdemo.core.paths import along_length, minimum_jerk
+from watchdemo.core.rotations import rot_x, rot_y, rot_z
 
 #: Rate at which motions are sampled; sensor readings are averaged from this grid.
 MOTION_RATE_HZ = 500.0
@@ -72,7 +73,7 @@ class Subject:
     """One virtual person wearing a watch, on the left wrist unless :attr:`wrist` says otherwise.
 
     The motion is always made for the left arm in the left-shoulder body frame; a ``"right"``
-    subject is its mirror image (see :func:`watchdemo.pose.sensors.simulate_watch`), which is what
+    subject is its mirror image (see :func:`watchdemo.sim.sensors.simulate_watch`), which is what
     the pose model must refuse rather than misread.
     """
 
@@ -152,10 +153,9 @@ class ArmMotion:
         return arm_positions(self.upper, self.lower, subject.upper_arm_m, subject.lower_arm_m)
 
 
-def minimum_jerk(n: int) -> np.ndarray:
+def minimum_jerk_samples(n: int) -> np.ndarray:
     """Minimum-jerk progress from 0 to 1 over ``n`` samples (the classic human reaching profile)."""
-    s = np.linspace(0.0, 1.0, max(n, 2))
-    return 10 * s**3 - 15 * s**4 + 6 * s**5
+    return minimum_jerk(np.linspace(0.0, 1.0, max(n, 2)))
 
 
 class MotionBuilder:
@@ -189,7 +189,7 @@ class MotionBuilder:
     def move_joints(self, target: np.ndarray, seconds: float, phase: Phase, demo: int = -1) -> None:
         """Move to joint angles ``target`` along a minimum-jerk profile in joint space."""
         n = max(int(seconds * MOTION_RATE_HZ), 2)
-        progress = minimum_jerk(n + 1)[1:, None]
+        progress = minimum_jerk_samples(n + 1)[1:, None]
         start = self.joints
         self._append(start + progress * (np.asarray(target) - start), phase, demo)
 
@@ -211,7 +211,7 @@ class MotionBuilder:
         blends from its current value to ``twist``.
         """
         n = max(int(seconds * MOTION_RATE_HZ), 2)
-        progress = minimum_jerk(n + 1)[1:]
+        progress = minimum_jerk_samples(n + 1)[1:]
         start_rot = joint_rotations(self.joints)
         start_elbow, start_wrist = arm_positions(start_rot.upper, start_rot.lower, *self._lengths())
         points = np.vstack([start_wrist[None], np.asarray(waypoints, dtype=float)])
@@ -321,12 +321,7 @@ def _smooth_path(points: np.ndarray, progress: np.ndarray) -> np.ndarray:
     padded = np.vstack([2 * points[0] - points[1], points, 2 * points[-1] - points[-2]])
     dense = [_centripetal_segment(*padded[i - 1 : i + 3]) for i in range(1, len(padded) - 2)]
     dense.append(points[-1][None])
-    curve = np.concatenate(dense)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
-    if arc[-1] < 1e-9:
-        return np.repeat(points[-1][None], len(progress), axis=0)
-    arc /= arc[-1]
-    return np.stack([np.interp(progress, arc, curve[:, k]) for k in range(3)], axis=1)
+    return along_length(np.concatenate(dense), progress)
 
 
 def _centripetal_segment(p0, p1, p2, p3, samples: int = 64) -> np.ndarray:
@@ -435,7 +430,7 @@ def add_level_calibration(builder: MotionBuilder, rng: np.random.Generator) -> f
     "Posture Good" (and a little longer), then taps "Stream IMU" with the other hand, which nudges
     the wrist (a dip of a few degrees that it recovers from), and keeps the pose a moment before
     moving on. The app averages the last 100 ms of level hold before the tap (see
-    :func:`watchdemo.pose.sensors.apply_level_calibration`).
+    :func:`watchdemo.sim.sensors.apply_level_calibration`).
     """
     speed = builder.subject.speed
     builder.hold(rng.uniform(0.8, 1.5), Phase.IDLE)

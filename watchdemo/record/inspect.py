@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from watchdemo.demos import protocol
-from watchdemo.demos.session_io import Loss, SessionData
+from watchdemo.record import protocol
+from watchdemo.record.session_io import Loss, SessionData
 
 #: Receive-time gaps longer than this are listed.
 GAP_THRESHOLD_S = 0.1

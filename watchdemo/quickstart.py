@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import threading
@@ -20,7 +21,8 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-from watchdemo.errors import UserError
+from watchdemo.core.cli_options import positive_int
+from watchdemo.core.errors import UserError
 
 #: How much faster than real time the virtual watch plays the session.
 SPEED = 4.0
@@ -34,10 +36,10 @@ REPORT_KEYS = ("n_goals", "success_rate", "placement_error_cm_median", "collisio
 
 def record_session(out: Path, seed: int, log: TextIO) -> tuple[Path, Path]:
     """Stream a virtual six-demo session over loopback UDP into a recorder; return (session.mcap, truth.npz)."""
-    from watchdemo.demos.recorder import Recorder
-    from watchdemo.demos.virtual_watch import stream_session
     from watchdemo.envs.goals import goal_set
-    from watchdemo.pose.virtual_session import make_session
+    from watchdemo.record.recorder import Recorder
+    from watchdemo.sim.virtual_session import make_session
+    from watchdemo.sim.virtual_watch import stream_session
 
     session = make_session(task="shelf", goals_world=goal_set("demo"), seed=seed)
     mcap, truth = out / "session.mcap", out / "truth.npz"
@@ -64,9 +66,14 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
     """The demos of the recording, and how they were made (``pose model`` or ``ground truth``)."""
     import numpy as np
 
+    from watchdemo.core.placement import Placement
     from watchdemo.demos.dataset import build_demos
-    from watchdemo.demos.placement import Placement
-    from watchdemo.policies.demos import Demonstrations, demo_paths, load_demonstrations, replay_paths
+    from watchdemo.policies.demos import (
+        Demonstrations,
+        demo_paths,
+        load_demonstrations,
+        replay_paths,
+    )
 
     print("[2/4] building the demos: segment, pose model, retarget, replay", file=log, flush=True)
     try:
@@ -122,3 +129,36 @@ def run_quickstart(out: Path, seed: int = 0, timesteps: int | None = None, log: 
     save_json(out / "report.json", report)
     print(f"done in {report['seconds'] / 60:.1f} min; plots in {out / 'plots'}, report {out / 'report.json'}", file=log)
     return report
+
+
+# --------------------------------------------------------------------------------------- command
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``quickstart`` to ``subparsers``."""
+    _register_quickstart(subparsers)
+
+
+def _register_quickstart(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "quickstart",
+        help="the whole pipeline on the virtual watch: record six demos, build them, train GAIL and BC, evaluate",
+        description=(
+            "A first run, end to end, without a watch: a virtual person wearing a virtual watch calibrates and "
+            "demonstrates six placements over loopback UDP while the recorder writes them to an MCAP file; "
+            "the demos are built from the recording (pose model, retargeting, replay); GAIL and BC are trained "
+            "on them and evaluated on 50 unseen goals (uniform:50), with plots. About 10 minutes on 2 cores."
+        ),
+    )
+    parser.add_argument("--out", type=Path, default=Path("quickstart"), help="folder for everything (default ./quickstart)")
+    parser.add_argument("--timesteps", type=positive_int, help="GAIL training steps (default: the quickstart budget)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the virtual person and of training (default 0)")
+    parser.add_argument("--json", action="store_true", help="print the results as one JSON line, last")
+    parser.set_defaults(func=_quickstart)
+
+
+def _quickstart(args: argparse.Namespace) -> int:
+    report = run_quickstart(args.out, seed=args.seed, timesteps=args.timesteps, log=sys.stderr)
+    if args.json:
+        print(json.dumps(report))
+    return 0

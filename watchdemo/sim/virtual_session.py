@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from watchdemo.demos.placement import DEFAULT_PLACEMENT, Placement
-from watchdemo.pose.rotations import matrix_to_quat
-from watchdemo.pose.calibration import CONVENTIONS
-from watchdemo.pose.sensors import (
+from watchdemo.core.placement import DEFAULT_PLACEMENT, Placement
+from watchdemo.core.rotations import matrix_to_quat
+from watchdemo.record.protocol import CAL_QUAT, CLOCK, CONVENTIONS, IMU_INDEX
+from watchdemo.sim.sensors import (
     MIRROR,
     UNCALIBRATED_FORWARD,
     WatchStream,
@@ -26,7 +26,7 @@ from watchdemo.pose.sensors import (
     apply_two_step_calibration,
     simulate_watch,
 )
-from watchdemo.pose.virtual_human import (
+from watchdemo.sim.virtual_human import (
     FUNCTIONAL_SHARE,
     RELAXED,
     MotionBuilder,
@@ -34,8 +34,8 @@ from watchdemo.pose.virtual_human import (
     Subject,
     add_level_calibration,
     add_placement,
-    add_two_step_calibration,
     add_random_motion,
+    add_two_step_calibration,
     sample_subject,
 )
 
@@ -77,8 +77,8 @@ class VirtualSession:
         Datagrams go in at their send times after ``start_ns``; ``events`` also writes the demos'
         ``/demo/events`` markers; ``metadata`` is merged over :meth:`recording_metadata`.
         """
-        from watchdemo.demos.protocol import encode_imu
-        from watchdemo.demos.session_io import SessionWriter
+        from watchdemo.record.protocol import encode_imu
+        from watchdemo.record.session_io import SessionWriter
 
         with SessionWriter(path, {**self.recording_metadata(), **(metadata or {})}) as writer:
             for t, row in zip(self.send_time_s, self.fields):
@@ -107,7 +107,7 @@ class VirtualSession:
             elbow_world=self.placement.body_to_world(self.truth["elbow"]),
             wrist_world=self.placement.body_to_world(self.truth["wrist"]),
             shoulder_world=self.placement.body_to_world(self.truth["shoulder"]),
-            watch_clock=self.fields[:, 1:5],
+            watch_clock=self.fields[:, CLOCK],
             send_time_s=self.send_time_s,
             goals_world=self.goals_world,
             meta=np.array(json.dumps(meta)),
@@ -203,8 +203,8 @@ def make_session(
     if calibrate and not level_hold:
         apply_two_step_calibration(stream.fields, motion.phase[stream.sample_index])
     if not send_calibration:
-        stream.fields[:, 23:27] = UNCALIBRATED_FORWARD
-        stream.fields[:, 27] = 0.0
+        stream.fields[:, CAL_QUAT] = UNCALIBRATED_FORWARD
+        stream.fields[:, IMU_INDEX["cal_pressure"]] = 0.0
     index = stream.sample_index
     elbow_at, wrist_at = motion.positions(subject)
     upper, lower = motion.upper, motion.lower
@@ -239,7 +239,7 @@ def _streamed_from(stream: WatchStream, first: int, start_s: float) -> WatchStre
     Times count from the switch; the first message's ``dt`` is 1.0, as the app sends it.
     """
     fields = stream.fields[first:].copy()
-    fields[0, 0] = 1.0
+    fields[0, IMU_INDEX["dt"]] = 1.0
     return WatchStream(fields=fields, send_time_s=stream.send_time_s[first:] - start_s, sample_index=stream.sample_index[first:])
 
 

@@ -1,10 +1,10 @@
 """Receive the watch's UDP streams and write them to a session MCAP file, with a live status.
 
 One thread, one ``selectors`` loop over the IMU socket (and the audio socket when asked). Every
-datagram is validated (:func:`watchdemo.demos.protocol.validate_imu`): good ones are written
+datagram is validated (:func:`watchdemo.record.protocol.validate_imu`): good ones are written
 verbatim to ``/watch/imu_raw`` and decoded to ``/watch/imu``; bad ones are counted by reason and
 never written. Every ``flush_interval_s`` the counters go to ``/watch/status`` and the file is
-flushed, which bounds what a SIGKILL can lose (see :mod:`watchdemo.demos.session_io`).
+flushed, which bounds what a SIGKILL can lose (see :mod:`watchdemo.record.session_io`).
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ import time
 from typing import Any, Callable, Mapping, TextIO
 
 from watchdemo import __version__
-from watchdemo.demos import protocol
-from watchdemo.demos import session_io as sio
-from watchdemo.errors import UserError
+from watchdemo.core.errors import UserError
+from watchdemo.record import protocol
+from watchdemo.record import session_io as sio
 
 #: Socket receive buffer asked of the kernel, so bursts survive a flush (the kernel may cap it).
 RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024

@@ -24,7 +24,7 @@ import dataclasses
 
 import numpy as np
 
-from watchdemo.pose.rotations import rot_x, rot_y, rot_z
+from watchdemo.core.rotations import rot_x, rot_y, rot_z
 
 JOINT_NAMES = ("azimuth", "elevation", "humeral", "flexion", "twist")
 

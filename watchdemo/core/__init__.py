@@ -1,0 +1,1 @@
+"""core: what every stage shares: errors, rotations, arm kinematics, placement in the robot's world, CLI option types."""

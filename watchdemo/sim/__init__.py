@@ -1,0 +1,1 @@
+"""sim: the virtual person and watch: motion, sensor model, whole sessions with their truth, UDP streaming."""
