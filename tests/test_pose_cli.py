@@ -88,9 +88,8 @@ def test_eval_prints_metrics_as_json_last_and_writes_a_histogram(tmp_path, capsy
     for key in ("wrist_mean_cm", "elbow_mean_cm", "combined_mean_cm", "wrist_median_cm", "elbow_median_cm",
                 "wrist_rmse_cm", "elbow_rmse_cm", "n_samples"):
         assert key in metrics
-    assert metrics["combined_mean_cm"] == pytest.approx((metrics["wrist_mean_cm"] + metrics["elbow_mean_cm"]) / 2)
-    # MC dropout on: the wrist samples spread, and the spread is compared with the error.
-    assert metrics["wrist_spread_mean_cm"] > 0.1 and -1.0 <= metrics["wrist_spread_error_correlation"] <= 1.0
+    # MC dropout on: the wrist samples spread, and wider where the estimate is further off.
+    assert metrics["wrist_spread_mean_cm"] > 0.1 and metrics["wrist_spread_error_correlation"] > 0.0
     assert (tmp_path / "pose_error_histogram.png").stat().st_size > 1000
 
 

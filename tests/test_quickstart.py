@@ -21,8 +21,11 @@ def test_quickstart_records_builds_trains_evaluates_and_reports(tmp_path, capsys
     assert set(report) == {"gail", "bc", "seconds", "demos_from"}
     for algo in ("gail", "bc"):
         assert set(report[algo]) == POLICY_KEYS and report[algo]["n_goals"] == 50
-        assert 0.0 <= report[algo]["success_rate"] <= 1.0
         assert (out / "plots" / algo / "paths.png").is_file() and (out / algo / "policy.pt").is_file()
+    # The report's figures are those of the saved run: eval of the same run on the same goals agrees.
+    assert main(["eval", "--policy", str(out / "gail"), "--goals", "uniform:50", "--json"]) == 0
+    again = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert again["success_rate"] == report["gail"]["success_rate"] and again["n_goals"] == 50
     assert (out / "session.mcap").stat().st_size > 100_000  # the six demos really went over UDP
     assert json.loads((out / "report.json").read_text()) == report
     assert "[4/4]" in captured.err

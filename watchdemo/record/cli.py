@@ -64,10 +64,13 @@ def _register_record(subparsers: argparse._SubParsersAction) -> None:
     subject.add_argument("--upper-arm", type=arm_length, default=None, metavar="M", help="shoulder-to-elbow length, metres")
     subject.add_argument("--lower-arm", type=arm_length, default=None, metavar="M", help="elbow-to-wrist length, metres")
     subject.add_argument(
+        "--wrist",
         "--handedness",
+        dest="wrist",
         choices=("left", "right"),
         default="left",
-        help="the wrist the watch is worn on (default: %(default)s; the pose model is made for the left wrist)",
+        help="the wrist the watch is worn on, stored as the metadata's handedness (default: %(default)s; the "
+             "pose model is made for the left wrist; --handedness is the older name)",
     )
     subject.add_argument("--app-version", **APP_VERSION_OPTION)
     add_placement_options(parser)
@@ -87,7 +90,7 @@ def _record(args: argparse.Namespace) -> int:
         "subject": args.subject,
         "upper_arm_m": args.upper_arm,
         "lower_arm_m": args.lower_arm,
-        "handedness": args.handedness,
+        "handedness": args.wrist,
         "app_version": args.app_version,
         "placement": placement_from_args(args).to_dict(),
     }

@@ -51,9 +51,9 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--to", type=host_port, default=("127.0.0.1", IMU_PORT), metavar="HOST:PORT",
                         help=f"where to send the IMU datagrams (default: 127.0.0.1:{IMU_PORT})")
-    motion = parser.add_mutually_exclusive_group()
-    motion.add_argument("--task", choices=("shelf",), default=None, help="place a cube on shelf goals")
-    motion.add_argument("--motion", choices=("random",), default=None, help="natural random arm motion (the default)")
+    parser.add_argument("--task", "--motion", dest="task", choices=("random", "shelf"), default=None,
+                        help="natural random arm motion (the default) or placing a cube on shelf goals; "
+                             "--task shelf and --motion random both read well")
     parser.add_argument("--goal", type=xyz, action="append", default=None, metavar="X,Y,Z",
                         help="a shelf goal in the env world frame, metres (repeat for several; implies --task shelf)")
     parser.add_argument("--goals", default=None, metavar="SET",
@@ -86,8 +86,8 @@ def _watch_goals(args: argparse.Namespace):
     shelf = args.task == "shelf" or args.goal is not None or args.goals is not None
     if not shelf:
         return None
-    if args.motion == "random":
-        raise UserError("--motion random takes no --goal or --goals")
+    if args.task == "random":
+        raise UserError("random motion (--motion random) takes no --goal or --goals")
     if args.seconds is not None:
         raise UserError("--seconds sets the length of random motion; a shelf task's length follows its goals")
     if args.goal is not None and args.goals is not None:
