@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up watchdemo on a fresh Debian or Ubuntu machine: the system libraries that offscreen MuJoCo
 # rendering needs (MUJOCO_GL=egl), then a virtual environment .venv with the package (editable) and
-# its test tools. Safe to run again.
+# its test tools. Safe to run again, and quick then: it reinstalls only when pyproject.toml changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,6 +13,10 @@ if ! dpkg -s "${packages[@]}" >/dev/null 2>&1; then
     $sudo apt-get install -y -q "${packages[@]}"
 fi
 
-python3 -m venv .venv
-.venv/bin/pip install -q -e '.[test]'
-echo "set up: run the tests with  .venv/bin/pytest -q"
+stamp=.venv/.installed-from
+wanted=$(sha256sum pyproject.toml | cut -d' ' -f1)
+if [ ! -x .venv/bin/python ] || [ "$(cat "$stamp" 2>/dev/null)" != "$wanted" ]; then
+    python3 -m venv .venv
+    .venv/bin/pip install -q -e '.[test]'
+    echo "$wanted" > "$stamp"
+fi
