@@ -7,6 +7,7 @@ import pytest
 
 from watchdemo.core.placement import Placement
 from watchdemo.demos import segment
+from watchdemo.record import protocol
 from watchdemo.demos.retarget import (
     SETTLE_STEPS,
     SPEED_MARGIN,
@@ -81,7 +82,7 @@ def test_true_wrist_paths_retarget_and_replay_onto_their_goals(env):
     session = make_session(task="shelf", seed=4, placement=Placement(shoulder=(0.18, 0.12, 0.47), facing_rad=0.1))
     timing = EnvTiming.of(env)
     fields, truth = session.fields, session.truth
-    times = segment.watch_time_s(fields)
+    times = protocol.watch_time_s(fields)
     rests = segment.find_rests(fields, times, lambda rows: truth["wrist"][rows], session.placement)
     found = segment.segment_by_motion(rests, times)
     assert len(found.segments) == 6

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from watchdemo.demos import segment
+from watchdemo.record import protocol
 from watchdemo.envs.goals import goal_set
 from watchdemo.sim.virtual_session import PHASES, make_session
 
@@ -19,7 +20,7 @@ def shelf_session():
 
 def _motion_segments(session, wrist=None, fields=None):
     fields = session.fields if fields is None else fields
-    times = segment.watch_time_s(fields)
+    times = protocol.watch_time_s(fields)
     wrist = session.truth["wrist"] if wrist is None else wrist
     rests = segment.find_rests(fields, times, lambda rows: wrist[rows], session.placement)
     return segment.check_segments(segment.segment_by_motion(rests, times), times), times
@@ -68,7 +69,7 @@ def test_calibration_holds_are_not_demos(app_version):
 def test_a_long_gap_inside_a_demo_drops_it_with_a_note_and_a_short_one_is_kept(shelf_session):
     truth = shelf_session.truth
     rows = np.arange(len(shelf_session.fields))
-    times = segment.watch_time_s(shelf_session.fields)
+    times = protocol.watch_time_s(shelf_session.fields)
     demo0 = np.flatnonzero(truth["demo"] == 0)
     demo1 = np.flatnonzero(truth["demo"] == 1)
     middle0, middle1 = times[demo0[len(demo0) // 2]], times[demo1[len(demo1) // 2]]
@@ -106,9 +107,9 @@ def test_too_short_demos_are_skipped_with_a_note():
 
 def test_watch_time_runs_on_across_midnight_and_time_order_fixes_reordering():
     session = make_session(task="random", seconds=20, seed=2, start_clock=datetime.datetime(2024, 5, 1, 23, 59, 50))
-    times = segment.watch_time_s(session.fields)
+    times = protocol.watch_time_s(session.fields)
     np.testing.assert_allclose(np.diff(times), np.diff(session.send_time_s), atol=2e-6)
     rng = np.random.default_rng(0)
     shuffled = np.concatenate([rng.permutation(len(times)), [5, 6, 7]])  # reordered, three repeated
-    order = segment.time_order(session.fields[shuffled])
+    order = protocol.time_order(session.fields[shuffled])
     np.testing.assert_array_equal(shuffled[order], np.arange(len(times)))

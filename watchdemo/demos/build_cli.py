@@ -43,9 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     build.add_argument("--mc-samples", type=count, default=None, metavar="N",
                        help="MC-dropout samples per datagram for the spread (default: 30; 0 switches dropout off)")
     build.add_argument("--upper-arm", type=float, default=None, metavar="M",
-                       help="upper arm length for sessions whose metadata lacks it (default: an adult average)")
+                       help="upper arm length, metres, over what the session metadata says (default: the metadata's, else an adult average)")
     build.add_argument("--lower-arm", type=float, default=None, metavar="M",
-                       help="lower arm length for sessions whose metadata lacks it (default: an adult average)")
+                       help="lower arm length, metres, over what the session metadata says (default: the metadata's, else an adult average)")
     build.add_argument("--horizon", type=count, default=None, metavar="STEPS",
                        help="env episode length in control steps (default: the env's, 40); must match training")
     build.add_argument("--no-plot", action="store_true", help="do not draw demos.png")

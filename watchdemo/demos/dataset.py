@@ -28,6 +28,7 @@ import numpy as np
 
 from watchdemo.core.errors import UserError
 from watchdemo.demos import segment
+from watchdemo.record import protocol
 from watchdemo.demos.retarget import EnvTiming, retarget
 
 MANIFEST = "demos.json"
@@ -114,8 +115,9 @@ def build_demos(
         env_kwargs: arguments of :func:`watchdemo.envs.make_env` for the replay env (its horizon,
             control rate and speed must match the learners' env).
         mc_samples: MC-dropout samples per datagram (default: the pose stage's offline default).
-        arm_lengths_m: upper and lower arm length for sessions whose metadata lacks them
-            (None: the pose stage's adult averages, with a note).
+        arm_lengths_m: upper and lower arm length, over the session metadata's (None: the
+            metadata's, else the pose stage's adult averages, with a note; see
+            :func:`watchdemo.pose.run.arm_lengths`).
         progress: show a progress bar over the demos.
         plot: write ``demos.png``.
 
@@ -296,18 +298,20 @@ def _session_demos(
 ) -> _SessionDemos:
     """Find, pose and retarget the demos of one session (replay is the caller's)."""
     from watchdemo.pose.calibration import calibrate, require_left_wrist
+    from watchdemo.pose.run import arm_lengths
     from watchdemo.record.session_io import read_session
 
     session = read_session(path)
     notes: list[str] = []
     if len(session.fields) < 100:
         raise UserError(f"{path}: only {len(session.fields)} IMU datagrams: nothing to build demos from")
-    upper, lower = _arm_lengths(session.metadata, arm_lengths_m, notes)
-    order = segment.time_order(session.fields)
+    (upper, lower), note = arm_lengths(session.metadata, arm_lengths_m)
+    notes.extend([note] if note else [])
+    order = protocol.time_order(session.fields)
     if len(order) < len(session.fields):
         notes.append(f"{len(session.fields) - len(order)} duplicate datagrams dropped, reordered by the watch clock")
     fields = session.fields[order]
-    times = segment.watch_time_s(fields)
+    times = protocol.watch_time_s(fields)
     try:
         calibration = calibrate(fields, session.metadata.get("app_version"))
     except UserError as error:
@@ -392,25 +396,8 @@ def _segments(session: Any, order: np.ndarray, fields: np.ndarray, times: np.nda
 
 def _calibration_end(fields: np.ndarray) -> int:
     """First row that carries the watch's calibration (0 when none does): demos come after it."""
-    calibrated = np.flatnonzero(fields[:, segment.IMU_INDEX["cal_pressure"]] != 0.0)
+    calibrated = np.flatnonzero(fields[:, protocol.IMU_INDEX["cal_pressure"]] != 0.0)
     return int(calibrated[0]) if len(calibrated) else 0
-
-
-def _arm_lengths(
-    metadata: dict[str, Any], given: tuple[float | None, float | None], notes: list[str]
-) -> tuple[float, float]:
-    """The session's arm lengths, else the given ones, else adult averages (with a note)."""
-    from watchdemo.pose.run import DEFAULT_LOWER_ARM_M, DEFAULT_UPPER_ARM_M
-
-    stated = (metadata.get("upper_arm_m"), metadata.get("lower_arm_m"))
-    defaults = (DEFAULT_UPPER_ARM_M, DEFAULT_LOWER_ARM_M)
-    upper, lower = (s if s is not None else g if g is not None else d for s, g, d in zip(stated, given, defaults))
-    if None in stated and None in given:
-        notes.append(
-            f"the session does not state both arm lengths: using upper {upper} m, lower {lower} m "
-            "(adult averages where missing; give --upper-arm/--lower-arm)"
-        )
-    return float(upper), float(lower)
 
 
 class _Truth:
@@ -427,9 +414,9 @@ class _Truth:
             path = path.with_name(path.name + ".npz")  # ``watch --truth T`` writes T.npz, as NumPy does
         try:
             with np.load(path) as data:
-                clock = np.zeros((len(data["watch_clock"]), segment.IMU_INDEX["nano"] + 1))
+                clock = np.zeros((len(data["watch_clock"]), protocol.IMU_INDEX["nano"] + 1))
                 clock[:, 1:5] = data["watch_clock"]
-                return cls(segment.watch_time_s(clock.astype(np.float32)), np.asarray(data["wrist_world"]))
+                return cls(protocol.watch_time_s(clock.astype(np.float32)), np.asarray(data["wrist_world"]))
         except (OSError, KeyError, ValueError) as error:
             raise UserError(f"{path}: not a virtual-watch truth file ({error})") from None
 

@@ -10,7 +10,7 @@ forearm's direction, which the watch measures directly, so a pose estimate's err
 them); a demo is an excursion from there, ending at its first hold on a shelf board. The calibration holds, mid-way pauses and idle time are not demos.
 
 All times are the watch's own clock (fields ``hour``..``nano``), which survives network loss and
-a recorder on a busy host; :func:`watch_time_s` turns them into seconds.
+a recorder on a busy host; :func:`watchdemo.record.protocol.watch_time_s` turns them into seconds.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from scipy.ndimage import uniform_filter1d
 from watchdemo.core.placement import Placement
 from watchdemo.core.rotations import quat_normalize, quat_to_matrix
 from watchdemo.demos.retarget import snap_goal
-from watchdemo.record.protocol import CLOCK, GYRO, LACC, ROTVEC
+from watchdemo.record.protocol import GYRO, LACC, ROTVEC
 
 #: Window over which angular speed and linear acceleration are averaged to judge stillness.
 STILL_WINDOW_S = 0.2
@@ -96,27 +96,6 @@ class Segmentation:
 
     segments: list[Segment]
     notes: list[str]
-
-
-def watch_time_s(fields: np.ndarray) -> np.ndarray:
-    """Seconds of the watch's wall clock at each datagram, continuous across midnight.
-
-    Times that span more than half a day must wrap midnight (sessions are far shorter), so then
-    the morning's times are moved a day on; this holds whatever order the datagrams came in.
-    """
-    clock = np.asarray(fields, dtype=np.float64)[:, CLOCK]
-    seconds = clock[:, 0] * 3600.0 + clock[:, 1] * 60.0 + clock[:, 2] + clock[:, 3] * 1e-9
-    if len(seconds) and seconds.max() - seconds.min() > 43200.0:
-        seconds = seconds + 86400.0 * (seconds < 43200.0)
-    return seconds
-
-
-def time_order(fields: np.ndarray) -> np.ndarray:
-    """Row order that sorts datagrams by watch time and drops duplicates (UDP reorders and repeats)."""
-    times = watch_time_s(fields)
-    order = np.argsort(times, kind="stable")
-    keep = np.concatenate([[True], np.diff(times[order]) > 0.0])
-    return order[keep]
 
 
 def still_mask(fields: np.ndarray, times_s: np.ndarray) -> np.ndarray:
@@ -192,7 +171,7 @@ def find_rests(
 
     Args:
         fields: ``(N, 28)`` datagram fields in time order.
-        times_s: their watch times (:func:`watch_time_s`).
+        times_s: their watch times (:func:`watchdemo.record.protocol.watch_time_s`).
         wrist_at: body-frame wrist positions ``(K, 3)`` at rows ``(K,)`` (the pose model's).
         placement: the session's placement.
         first_row: rows before it are not searched.

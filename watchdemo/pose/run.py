@@ -17,6 +17,7 @@ Running again replaces the ``/pose`` channels of an earlier run.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 import os
 import tempfile
 from pathlib import Path
@@ -28,6 +29,7 @@ from watchdemo.core.errors import UserError
 from watchdemo.pose.calibration import calibrate, require_left_wrist
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
 from watchdemo.pose.scene import arm_scene, body_transform
+from watchdemo.record.protocol import time_order
 from watchdemo.record.session_io import SessionWriter, copy_messages, read_session
 
 TOPIC_ARM = "/pose/arm"
@@ -98,13 +100,14 @@ def run_pose(
     session = read_session(src, keep_messages=True)
     if len(session.fields) == 0:
         raise UserError(f"{src}: the session holds no IMU datagrams")
-    upper = float(upper_arm_m or session.metadata.get("upper_arm_m") or DEFAULT_UPPER_ARM_M)
-    lower = float(lower_arm_m or session.metadata.get("lower_arm_m") or DEFAULT_LOWER_ARM_M)
+    (upper, lower), _ = arm_lengths(session.metadata, (upper_arm_m, lower_arm_m))
+    order = time_order(session.fields)
+    fields, times_ns = session.fields[order], session.receive_time_ns[order]
     predictor = predictor or PosePredictor.load()
-    calibration = calibrate(session.fields, session.metadata.get("app_version"))
+    calibration = calibrate(fields, session.metadata.get("app_version"))
     require_left_wrist(calibration, session.metadata.get("handedness"), str(src))
     result = predictor.predict_session(
-        session.fields, upper, lower, mc_samples=mc_samples, calibration=calibration, return_samples=samples
+        fields, upper, lower, mc_samples=mc_samples, calibration=calibration, return_samples=samples
     )
     pose_metadata = {
         "model": predictor.metadata.get("name", "default"),
@@ -120,14 +123,14 @@ def run_pose(
     try:
         with SessionWriter(temporary, metadata) as writer:
             copy_messages(session.messages, writer, skip_prefix="/pose/")
-            _write_pose(writer, session, result, progress)
+            _write_pose(writer, session.placement, times_ns, result, progress)
         os.replace(temporary, dst)
     finally:
         if os.path.exists(temporary):
             os.remove(temporary)
     return RunReport(
         path=dst,
-        datagrams=len(session.fields),
+        datagrams=len(fields),
         upper_arm_m=upper,
         lower_arm_m=lower,
         calibration_source=calibration.source,
@@ -137,9 +140,27 @@ def run_pose(
     )
 
 
-def _write_pose(writer: SessionWriter, session, result, progress: bool) -> None:
-    placement = session.placement
-    times = session.receive_time_ns
+def arm_lengths(
+    metadata: dict[str, Any], given: tuple[float | None, float | None]
+) -> tuple[tuple[float, float], str | None]:
+    """Upper and lower arm lengths for a session, and a note when defaults filled a gap.
+
+    The one precedence of every stage: lengths given on the command line, then the session
+    metadata's, then :data:`DEFAULT_UPPER_ARM_M` and :data:`DEFAULT_LOWER_ARM_M`.
+    """
+    stated = (metadata.get("upper_arm_m"), metadata.get("lower_arm_m"))
+    defaults = (DEFAULT_UPPER_ARM_M, DEFAULT_LOWER_ARM_M)
+    upper, lower = (g if g is not None else s if s is not None else d for g, s, d in zip(given, stated, defaults))
+    note = None
+    if any(g is None and s is None for g, s in zip(given, stated)):
+        note = (
+            f"the session does not state both arm lengths: using upper {upper} m, lower {lower} m "
+            "(adult averages where missing; give --upper-arm/--lower-arm)"
+        )
+    return (float(upper), float(lower)), note
+
+
+def _write_pose(writer: SessionWriter, placement, times: np.ndarray, result, progress: bool) -> None:
     columns = {
         "wrist": result.wrist_mean,
         "elbow": result.elbow_mean,

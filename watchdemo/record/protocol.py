@@ -185,3 +185,24 @@ def decode_audio(datagram: bytes) -> np.ndarray:
 def encode_audio(samples: np.ndarray) -> bytes:
     """Encode int16 samples as the app sends them (little-endian PCM)."""
     return np.asarray(samples, dtype=np.int16).astype(AUDIO_WIRE_DTYPE).tobytes()
+
+
+def watch_time_s(fields: np.ndarray) -> np.ndarray:
+    """Seconds of the watch's wall clock at each datagram, continuous across midnight.
+
+    Times that span more than half a day must wrap midnight (sessions are far shorter), so then
+    the morning's times are moved a day on; this holds whatever order the datagrams came in.
+    """
+    clock = np.asarray(fields, dtype=np.float64)[:, CLOCK]
+    seconds = clock[:, 0] * 3600.0 + clock[:, 1] * 60.0 + clock[:, 2] + clock[:, 3] * 1e-9
+    if len(seconds) and seconds.max() - seconds.min() > 43200.0:
+        seconds = seconds + 86400.0 * (seconds < 43200.0)
+    return seconds
+
+
+def time_order(fields: np.ndarray) -> np.ndarray:
+    """Row order that sorts datagrams by watch time and drops duplicates (UDP reorders and repeats)."""
+    times = watch_time_s(fields)
+    order = np.argsort(times, kind="stable")
+    keep = np.concatenate([[True], np.diff(times[order]) > 0.0])
+    return order[keep]
