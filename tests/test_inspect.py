@@ -67,6 +67,8 @@ def test_inspect_cli_text_and_json(tmp_path, capsys):
     assert main(["inspect", str(tmp_path / "s.mcap"), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["samples"] == 50 and summary["mean_rate_hz"] == pytest.approx(1 / 0.012)
+    assert not (summary["damaged"] or summary["truncated"]) and summary["lost_seconds"] == 0 and summary["lost_messages"] == 0
+    assert summary["lost_ranges"] == [] and summary["unreadable"] == [] and "lost" not in text
 
 
 def test_a_cut_file_yields_every_flushed_chunk(tmp_path):
@@ -83,6 +85,7 @@ def test_a_cut_file_yields_every_flushed_chunk(tmp_path):
         np.testing.assert_array_equal(data.fields, rows[: len(data.fields)])
         assert len(data.fields) % 50 == 0
         assert data.metadata["accepted"] == len(data.fields)  # the last status message
+        assert data.lost.truncated and not data.lost.damaged
         lengths.append(len(data.fields))
     assert lengths == sorted(lengths) and lengths[-1] >= 250
 

@@ -65,7 +65,9 @@ def _loss(lost: Loss, origin_ns: int | None) -> dict[str, Any]:
             }
             for part in lost.ranges
         ],
-        "unreadable": [{"offset": part.offset, "bytes": part.length, "held": part.held, "cut": part.cut} for part in lost.damage],
+        "unreadable": [
+            {"offset": part.offset, "bytes": part.length, "held": part.held, "cut": part.cut} for part in lost.damage
+        ],
     }
 
 
@@ -144,11 +146,12 @@ def _loss_lines(summary: dict[str, Any]) -> list[str]:
     ranges = ", ".join(_range_text(r) for r in summary["lost_ranges"][:_RANGES_SHOWN])
     more = len(summary["lost_ranges"]) - _RANGES_SHOWN
     held = ", ".join(sorted({part["held"] for part in summary["unreadable"]}))
+    unreadable_bytes = sum(part["bytes"] for part in summary["unreadable"])
     return [
         f"  lost         {summary['lost_seconds']:.2f} s, {about}{summary['lost_messages']} messages"
         + (f" at {ranges}" if ranges else "")
         + (f" and {more} more" if more > 0 else ""),
-        f"  unreadable   {len(summary['unreadable'])} part(s), {sum(p['bytes'] for p in summary['unreadable'])} bytes ({held})",
+        f"  unreadable   {len(summary['unreadable'])} part(s), {unreadable_bytes} bytes ({held})",
     ]
 
 

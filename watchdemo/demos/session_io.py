@@ -562,7 +562,8 @@ def _read_summary(buf: memoryview) -> tuple[dict[int, Schema], dict[int, Channel
     if footer_at < len(MCAP_MAGIC):
         return None
     opcode, length, start, _, crc = _FOOTER.unpack_from(buf, footer_at)
-    if opcode != Opcode.FOOTER or length != _FOOTER.size - _PREFIX.size or not (start == 0 or len(MCAP_MAGIC) <= start <= footer_at):
+    start_plausible = start == 0 or len(MCAP_MAGIC) <= start <= footer_at
+    if opcode != Opcode.FOOTER or length != _FOOTER.size - _PREFIX.size or not start_plausible:
         return None
     if start and crc and zlib.crc32(buf[start : footer_at + _FOOTER.size - 4]) != crc:
         return None
@@ -698,19 +699,27 @@ class _Ledger:
         _, length = _PREFIX.unpack_from(self.buf, bad.offset)
         return sum(len(times) for times in bad.index_times) if bad.offset + _PREFIX.size + length == bad.end else None
 
-    def _chunk_header(self, bad: _Unreadable, before: _Read | None, after: _Read | None, rates: _Rates) -> tuple[int, int, int] | None:
+    def _chunk_header(
+        self, bad: _Unreadable, before: _Read | None, after: _Read | None, rates: _Rates
+    ) -> tuple[int, int, int] | None:
         """Message start and end time and uncompressed size from the lost chunk's own header, where
         the stretch starts with one and its values are plausible (in order with the neighbours, no
         longer or larger than twice the intact chunks)."""
         if self.buf[bad.offset] != Opcode.CHUNK or bad.offset + _PREFIX.size + 24 > len(self.buf):
             return None
         start, end, size = struct.unpack_from("<QQQ", self.buf, bad.offset + _PREFIX.size)
-        in_order = (before is None or before.last_ns <= start) and start <= end and (after is None or end <= after.first_ns)
+        in_order = (before is None or before.last_ns <= start) and start <= end
+        in_order = in_order and (after is None or end <= after.first_ns)
         usual = end - start <= 2 * rates.longest_ns and size <= 2 * rates.largest_size
         return (start, end, size) if in_order and usual else None
 
     def _span(
-        self, bad: _Unreadable, before: _Read | None, after: _Read | None, header: tuple[int, int, int] | None, rates: _Rates
+        self,
+        bad: _Unreadable,
+        before: _Read | None,
+        after: _Read | None,
+        header: tuple[int, int, int] | None,
+        rates: _Rates,
     ) -> tuple[int | None, int | None]:
         """The log times the lost messages lay between: the neighbouring intact chunks' last and first
         message; where one is missing, the chunk's own index or header, else an estimate from its size."""
@@ -782,7 +791,8 @@ def _chunk_messages(
             channels[record.id] = record
         elif record[0] in channels:
             channel = channels[record[0]]
-            yield RecordedMessage(channel.topic, record[1], record[2], channel.message_encoding, schemas.get(channel.schema_id))
+            schema = schemas.get(channel.schema_id)
+            yield RecordedMessage(channel.topic, record[1], record[2], channel.message_encoding, schema)
         else:
             ledger.unknown_channel_messages += 1
 
