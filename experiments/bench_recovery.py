@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from tests.test_session_recovery import Recording, read_truth, record_like_the_recorder, recovered  # noqa: E402
 
-from watchdemo.demos import session_io as sio  # noqa: E402
+from watchdemo.record import session_io as sio  # noqa: E402
 
 RESULTS = ROOT / "experiments" / "results" / "bench_recovery.json"
 ZEROED_BYTES = 5120
