@@ -279,7 +279,8 @@ class Damage:
             estimate from its size), else None.
         end_ns: the same for the time they came before.
         messages: messages lost: the count in the chunk's message index where that survived
-            (``exact``), else the good chunks' message rate times the lost time.
+            (``exact``), else estimated from the intact chunks' messages per byte (of the file, or
+            of the uncompressed size the chunk's header gives).
         exact: whether ``messages`` is a count rather than an estimate.
         cut: the file ends inside these bytes (the recording was cut short) rather than damaged.
     """
@@ -305,8 +306,8 @@ class Loss:
 
     Attributes:
         damage: every unreadable stretch, in file order.
-        truncated: the file ends before the end of its data section: the recording was cut short
-            (by a crash or a kill); what was never written is not counted.
+        truncated: the file ends before its footer: the writer never finished it (a crash or a
+            kill cut the recording short); what was never written is not counted.
         unknown_channel_messages: messages of intact chunks whose channel definition was lost
             (only where both the defining chunk and the summary are damaged).
     """
@@ -766,7 +767,7 @@ class _Scan:
     def __iter__(self) -> Iterator[RecordedMessage | Metadata]:
         buf = memoryview(self.path.read_bytes())
         summary = _read_summary(buf)
-        schemas, channels = (dict(summary[0]), dict(summary[1])) if summary else ({}, {})
+        schemas, channels = summary or ({}, {})
         ledger = _Ledger(buf, summary is not None)
         for offset, end, record in _walk(buf):
             ledger.note(offset, end, record)
