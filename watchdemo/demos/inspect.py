@@ -28,7 +28,7 @@ def summarize(data: SessionData) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "path": str(data.path),
         "complete": data.complete,
-        **_loss(data.lost, int(data.receive_time_ns[0]) if len(data.receive_time_ns) else None),
+        **loss_summary(data.lost, int(data.receive_time_ns[0]) if len(data.receive_time_ns) else None),
         "duration_s": duration_s,
         "samples": len(data.fields),
         "mean_rate_hz": (len(times_s) - 1) / duration_s if duration_s > 0 else 0.0,
@@ -45,8 +45,9 @@ def summarize(data: SessionData) -> dict[str, Any]:
     return summary
 
 
-def _loss(lost: Loss, origin_ns: int | None) -> dict[str, Any]:
-    """What was lost, JSON-able; times in seconds from ``origin_ns`` (the first sample), as the gaps'."""
+def loss_summary(lost: Loss, origin_ns: int | None) -> dict[str, Any]:
+    """What was lost, JSON-able (the loss keys of ``inspect --json``, for any stage that reports them);
+    times in seconds from ``origin_ns`` (the first sample, as the gaps'), or from the first loss."""
     starts = [part.start_ns for part in lost.ranges if part.start_ns is not None]
     origin = origin_ns if origin_ns is not None else min(starts, default=0)
     return {
