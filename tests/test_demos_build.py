@@ -130,3 +130,18 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert error.startswith("watchdemo demos: error:") and "no such file" in error and "\n" not in error
     assert main(["demos", "build", "a.mcap", "b.mcap", "--truth", "t.npz", "--out", str(tmp_path)]) == 2
     assert "once per session" in capsys.readouterr().err
+
+
+def test_a_damaged_session_still_gives_its_demos_and_says_what_was_lost(tmp_path, capsys):
+    """5 KB zeroed in the middle of a session flushed like the recorder's: one chunk is lost, and said."""
+    session = make_session(task="shelf", seed=12)
+    path = session.write_recording(tmp_path / "s.mcap", events=False, chunk_every_s=0.5)
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 5000] = bytes(5000)
+    path.write_bytes(bytes(data))
+    assert main(["demos", "build", str(path), "--out", str(tmp_path / "demos"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["demos"] >= 5 and 0.0 < summary["lost_seconds"] <= 1.5 and summary["lost_messages"] > 0
+    manifest = json.loads((tmp_path / "demos" / "demos.json").read_text())
+    assert manifest["sessions"][0]["damaged"] and any("damaged: lost" in note for note in manifest["notes"])

@@ -89,6 +89,9 @@ class DemoSet:
             if errors:
                 result[key] = round(float(np.mean(errors)), 2)
         result["goals"] = [[round(v, 4) for v in g] for g in self.goals.tolist()]
+        sessions = self.manifest.get("sessions", [])
+        result["lost_seconds"] = round(sum(s.get("lost_seconds", 0.0) for s in sessions), 3)
+        result["lost_messages"] = int(sum(s.get("lost_messages", 0) for s in sessions))
         return result
 
 
@@ -299,6 +302,7 @@ def _session_demos(
     """Find, pose and retarget the demos of one session (replay is the caller's)."""
     from watchdemo.pose.calibration import calibrate, require_left_wrist
     from watchdemo.pose.run import arm_lengths
+    from watchdemo.record.inspect import loss_line, loss_summary
     from watchdemo.record.session_io import read_session
 
     session = read_session(path)
@@ -318,6 +322,10 @@ def _session_demos(
         raise UserError(f"{path}: {error}") from None
     require_left_wrist(calibration, session.metadata.get("handedness"), str(path))
     notes.extend(calibration.notes)
+    origin_ns = int(session.receive_time_ns[0])
+    notes.extend([line] if (line := loss_line(session.lost, origin_ns)) else [])
+    lost_ranges = [(part.start_ns, part.end_ns) for part in session.lost.ranges if part.start_ns is not None]
+    received_ns = session.receive_time_ns[order]
     features = predictor.features(fields, upper, lower, calibration)
     # The model's windows do not reach back across a long gap in the data.
     sequence_start = np.zeros(len(fields), dtype=np.int64)
@@ -348,6 +356,9 @@ def _session_demos(
         if path_found is None:
             notes.append(f"demo at {begin:.1f} s does not end on a shelf board: skipped")
             continue
+        overlaps_loss = any(a <= received_ns[seg.stop - 1] and received_ns[seg.start] <= b for a, b in lost_ranges)
+        if overlaps_loss:
+            notes.append(f"demo at {begin:.1f} s spans data lost from the session file: check it before training on it")
         multimodal = float(np.mean(pose.multimodal[mine]))
         if multimodal > MULTIMODAL_WARN_FRACTION:
             notes.append(f"demo at {begin:.1f} s: the pose model was unsure between two arm poses {100 * multimodal:.0f}% of the time")
@@ -364,6 +375,7 @@ def _session_demos(
                 "demo_wrist_world": np.round(path_found.demo_wrist_world, 4).tolist(),
                 "wrist_spread_m": round(float(np.mean(pose.wrist_spread[mine])), 4),
                 "multimodal_fraction": round(multimodal, 3),
+                "overlaps_lost_data": overlaps_loss,
                 "path_world": np.round(path_found.path, 4).tolist(),
                 "start_correction_m": round(path_found.start_correction_m, 4),
                 "goal_correction_m": round(path_found.goal_correction_m, 4),
@@ -380,6 +392,7 @@ def _session_demos(
         "datagrams": int(len(fields)),
         "seconds": round(float(times[-1] - times[0]), 2),
         "complete": bool(session.complete),
+        **loss_summary(session.lost, origin_ns),
     }
     return _SessionDemos(demos, notes, info)
 

@@ -280,7 +280,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"wrote /pose channels for {report.datagrams} datagrams to {report.path} in {time.monotonic() - started:.1f} s "
           f"(calibration: {report.calibration_source}; arms {report.upper_arm_m:.3f} / {report.lower_arm_m:.3f} m; "
           f"{100 * report.multimodal_share:.1f}% multimodal)")
-    for note in report.calibration_notes:
+    for note in (*report.calibration_notes, *([report.loss_note] if report.loss_note else [])):
         print(f"note: {note}", file=sys.stderr)
     return 0
 

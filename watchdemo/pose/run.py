@@ -29,6 +29,7 @@ from watchdemo.core.errors import UserError
 from watchdemo.pose.calibration import calibrate, require_left_wrist
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
 from watchdemo.pose.scene import arm_scene, body_transform
+from watchdemo.record.inspect import loss_line, loss_summary
 from watchdemo.record.protocol import time_order
 from watchdemo.record.session_io import SessionWriter, copy_messages, read_session
 
@@ -76,6 +77,9 @@ class RunReport:
     lower_arm_m: float
     calibration_source: str
     calibration_notes: tuple[str, ...]
+    loss_note: str | None  #: what the source file had lost, in one line (None: nothing)
+    lost_seconds: float
+    lost_messages: int
     mc_samples: int
     multimodal_share: float
 
@@ -109,6 +113,7 @@ def run_pose(
     result = predictor.predict_session(
         fields, upper, lower, mc_samples=mc_samples, calibration=calibration, return_samples=samples
     )
+    origin_ns = int(session.receive_time_ns[0])
     pose_metadata = {
         "model": predictor.metadata.get("name", "default"),
         "calibration": dataclasses.asdict(calibration),
@@ -118,6 +123,7 @@ def run_pose(
     }
     metadata = {key: value for key, value in session.metadata.items() if key != "complete"}
     metadata["pose"] = pose_metadata
+    metadata["source_lost"] = loss_summary(session.lost, origin_ns)
     handle, temporary = tempfile.mkstemp(suffix=".mcap", dir=dst.parent)
     os.close(handle)
     try:
@@ -135,6 +141,9 @@ def run_pose(
         lower_arm_m=lower,
         calibration_source=calibration.source,
         calibration_notes=calibration.notes,
+        loss_note=loss_line(session.lost, origin_ns),
+        lost_seconds=session.lost.lost_seconds,
+        lost_messages=session.lost.lost_messages,
         mc_samples=mc_samples,
         multimodal_share=float(result.multimodal.mean()),
     )

@@ -45,6 +45,19 @@ def summarize(data: SessionData) -> dict[str, Any]:
     return summary
 
 
+def loss_line(lost: Loss, origin_ns: int | None) -> str | None:
+    """One line on what was lost (None when nothing was): for the notes of any stage that reads a session."""
+    if not (lost.damaged or lost.truncated):
+        return None
+    summary = loss_summary(lost, origin_ns)
+    what = " and ".join(word for word, flag in (("damaged", lost.damaged), ("cut short", lost.truncated)) if flag)
+    where = ", ".join(
+        f"{part['start_s']:.2f}-{part['end_s']:.2f} s" for part in summary["lost_ranges"] if part["start_s"] is not None
+    )
+    count = f"{'' if lost.exact else '~'}{lost.lost_messages}"
+    return f"{what}: lost {lost.lost_seconds:.2f} s, {count} messages{' at ' + where if where else ''}; the rest was used"
+
+
 def loss_summary(lost: Loss, origin_ns: int | None) -> dict[str, Any]:
     """What was lost, JSON-able (the loss keys of ``inspect --json``, for any stage that reports them);
     times in seconds from ``origin_ns`` (the first sample, as the gaps'), or from the first loss."""

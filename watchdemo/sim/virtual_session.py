@@ -70,18 +70,30 @@ class VirtualSession:
         }
 
     def write_recording(
-        self, path: str | Path, *, events: bool = True, metadata: dict[str, Any] | None = None, start_ns: int = 0
+        self,
+        path: str | Path,
+        *,
+        events: bool = True,
+        metadata: dict[str, Any] | None = None,
+        start_ns: int = 0,
+        chunk_every_s: float | None = None,
     ) -> Path:
         """Write this session as ``watchdemo record`` would have recorded it (no loss, no UDP).
 
         Datagrams go in at their send times after ``start_ns``; ``events`` also writes the demos'
-        ``/demo/events`` markers; ``metadata`` is merged over :meth:`recording_metadata`.
+        ``/demo/events`` markers; ``metadata`` is merged over :meth:`recording_metadata`;
+        ``chunk_every_s`` closes a chunk that often, as the recorder's flushes do (default: the
+        writer's chunk size).
         """
         from watchdemo.record.protocol import encode_imu
         from watchdemo.record.session_io import SessionWriter
 
         with SessionWriter(path, {**self.recording_metadata(), **(metadata or {})}) as writer:
+            next_chunk_s = chunk_every_s
             for t, row in zip(self.send_time_s, self.fields):
+                while next_chunk_s is not None and t >= next_chunk_s:
+                    writer.flush()
+                    next_chunk_s += chunk_every_s
                 writer.write_imu(start_ns + int(t * 1e9), encode_imu(row))
             for event in self.events if events else ():
                 writer.write_event(start_ns + int(event["t"] * 1e9), event["kind"], event["goal"])
