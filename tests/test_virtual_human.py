@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from watchdemo.core.errors import UserError
 from watchdemo.core.kinematics import (
     arm_positions,
     joint_rotations,
@@ -11,7 +12,8 @@ from watchdemo.core.kinematics import (
 )
 from watchdemo.core.rotations import heading, quat_multiply, quat_to_matrix
 from watchdemo.envs.goals import START_POSITION, goal_set
-from watchdemo.sim.virtual_session import PHASES, make_session
+from watchdemo.record import protocol
+from watchdemo.sim.virtual_session import PHASES, make_session, read_truth
 
 
 @pytest.fixture(scope="module")
@@ -128,13 +130,17 @@ def test_shelf_demos_start_at_start_and_end_on_goals(shelf_session):
 
 
 def test_save_truth_round_trip(tmp_path, shelf_session):
-    import json
-
-    path = tmp_path / "truth.npz"
-    shelf_session.save_truth(path)
-    data = np.load(path)
+    shelf_session.save_truth(tmp_path / "truth")  # NumPy adds .npz; read_truth finds it either way
+    data = read_truth(tmp_path / "truth")
     np.testing.assert_allclose(data["wrist_world"], shelf_session.placement.body_to_world(shelf_session.truth["wrist"]))
-    meta = json.loads(str(data["meta"]))
-    assert meta["subject"]["upper_arm_m"] == shelf_session.subject.upper_arm_m
-    assert len(meta["events"]) == 12
-    np.testing.assert_array_equal(data["watch_clock"], shelf_session.fields[:, 1:5])
+    assert data.meta["subject"]["upper_arm_m"] == shelf_session.subject.upper_arm_m
+    assert len(data.meta["events"]) == 12 and data.placement == shelf_session.placement
+    np.testing.assert_array_equal(data.watch_time_s(), protocol.watch_time_s(shelf_session.fields))
+
+
+def test_a_file_that_is_not_a_truth_file_is_one_clear_error(tmp_path):
+    np.savez(tmp_path / "other.npz", x=np.zeros(3), meta=np.array("{}"))
+    (tmp_path / "garbage.npz").write_bytes(b"not a zip at all")
+    for name in ("other.npz", "garbage.npz", "missing.npz"):
+        with pytest.raises(UserError, match="not a virtual-watch truth file"):
+            read_truth(tmp_path / name)

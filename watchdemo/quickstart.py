@@ -66,7 +66,6 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
     """The demos of the recording, and how they were made (``pose model`` or ``ground truth``)."""
     import numpy as np
 
-    from watchdemo.core.placement import Placement
     from watchdemo.demos.dataset import build_demos
     from watchdemo.policies.demos import (
         Demonstrations,
@@ -74,6 +73,7 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
         load_demonstrations,
         replay_paths,
     )
+    from watchdemo.sim.virtual_session import read_truth
 
     print("[2/4] building the demos: segment, pose model, retarget, replay", file=log, flush=True)
     try:
@@ -82,10 +82,8 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
         if "model" not in str(error):
             raise
         print(f"      no pose model ({error}); replaying the recording's true wrist paths instead", file=log)
-        data = np.load(truth)
-        meta = json.loads(str(data["meta"]))
-        placement = Placement.from_dict(meta["placement"])
-        paths = demo_paths({k: data[k] for k in ("t", "wrist", "demo")}, placement)
+        data = read_truth(truth)
+        paths = demo_paths({k: data[k] for k in ("t", "wrist", "demo")}, data.placement)
         goals = np.array(data["goals_world"])
         return Demonstrations(replay_paths(paths, goals), goals, str(truth)), "ground truth"
     demos = load_demonstrations(out)

@@ -422,16 +422,10 @@ class _Truth:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> _Truth:
-        path = Path(path)
-        if not path.exists() and path.with_name(path.name + ".npz").is_file():
-            path = path.with_name(path.name + ".npz")  # ``watch --truth T`` writes T.npz, as NumPy does
-        try:
-            with np.load(path) as data:
-                clock = np.zeros((len(data["watch_clock"]), protocol.IMU_INDEX["nano"] + 1))
-                clock[:, 1:5] = data["watch_clock"]
-                return cls(protocol.watch_time_s(clock.astype(np.float32)), np.asarray(data["wrist_world"]))
-        except (OSError, KeyError, ValueError) as error:
-            raise UserError(f"{path}: not a virtual-watch truth file ({error})") from None
+        from watchdemo.sim.virtual_session import read_truth
+
+        truth = read_truth(path)
+        return cls(truth.watch_time_s(), truth["wrist_world"])
 
     def compare(self, clock_s: np.ndarray, demo_wrist: np.ndarray, pose_wrist: np.ndarray) -> dict[str, Any]:
         """The true wrist path at the same datagrams and its mean distance (cm) to the demo's wrist

@@ -17,7 +17,8 @@ import numpy as np
 
 from watchdemo.core.placement import DEFAULT_PLACEMENT, Placement
 from watchdemo.core.rotations import matrix_to_quat
-from watchdemo.record.protocol import CAL_QUAT, CLOCK, CONVENTIONS, IMU_INDEX
+from watchdemo.core.errors import UserError
+from watchdemo.record.protocol import CAL_QUAT, CLOCK, CONVENTIONS, IMU_INDEX, watch_time_s
 from watchdemo.sim.sensors import (
     MIRROR,
     UNCALIBRATED_FORWARD,
@@ -124,6 +125,52 @@ class VirtualSession:
             goals_world=self.goals_world,
             meta=np.array(json.dumps(meta)),
         )
+
+
+#: Arrays every truth file holds (the later stages read these).
+TRUTH_ARRAYS = ("t", "wrist", "demo", "watch_clock", "wrist_world", "goals_world")
+
+
+@dataclasses.dataclass(frozen=True)
+class Truth:
+    """A truth file read back (see :meth:`VirtualSession.save_truth`): its arrays and its meta."""
+
+    arrays: dict[str, np.ndarray]
+    meta: dict[str, Any]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    @property
+    def placement(self) -> Placement:
+        return Placement.from_dict(self.meta["placement"])
+
+    def watch_time_s(self) -> np.ndarray:
+        """The watch-clock time of each datagram, as :func:`watchdemo.record.protocol.watch_time_s` reads a recording's."""
+        clock = np.zeros((len(self.arrays["watch_clock"]), len(IMU_INDEX)), dtype=np.float32)
+        clock[:, CLOCK] = self.arrays["watch_clock"]
+        return watch_time_s(clock)
+
+
+def read_truth(path: str | Path) -> Truth:
+    """Read a truth file; ``path`` may leave out the ``.npz`` that NumPy adds when writing.
+
+    Raises:
+        UserError: the file is missing or is not a truth file.
+    """
+    path = Path(path)
+    if not path.exists() and path.with_name(path.name + ".npz").is_file():
+        path = path.with_name(path.name + ".npz")  # ``watch --truth T`` writes T.npz
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: np.asarray(data[name]) for name in data.files if name != "meta"}
+            meta = json.loads(str(data["meta"]))
+    except (OSError, KeyError, ValueError) as error:
+        raise UserError(f"{path}: not a virtual-watch truth file ({error})") from None
+    missing = [name for name in TRUTH_ARRAYS if name not in arrays]
+    if missing:
+        raise UserError(f"{path}: not a virtual-watch truth file (no {', '.join(missing)})")
+    return Truth(arrays, meta)
 
 
 def subject_to_dict(subject: Subject) -> dict[str, Any]:
