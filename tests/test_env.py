@@ -10,6 +10,8 @@ from gymnasium.utils.env_checker import check_env
 import watchdemo.envs  # noqa: F401  (registers the env)
 from watchdemo.envs import goals as shelf
 from watchdemo.envs import make_env
+from watchdemo.envs.observation import flat_names, flat_slice
+from watchdemo.policies import layout
 from watchdemo.envs.controllers import (
     action_towards,
     follow_path,
@@ -56,17 +58,22 @@ def test_gymnasium_check_env_passes():
     check_env(env, skip_render_check=True)
 
 
-def test_spaces_and_flattened_layout():
+def test_spaces_and_every_named_part_of_the_flattened_observation():
     env = make_env(goals="uniform:5", seed=1)
     obs, _ = env.reset(seed=0)
     assert env.action_space.shape == (4,)
-    assert obs.shape == env.observation_space.shape == (17,)
+    assert obs.shape == env.observation_space.shape == (layout.SIZE,) == (len(flat_names()),)
     base = env.unwrapped
-    # FlattenObservation orders the keys: achieved_goal, desired_goal, observation.
-    np.testing.assert_allclose(obs[:3], base.cube_position, atol=1e-6)
-    np.testing.assert_allclose(obs[3:6], base.goal, atol=1e-6)
-    np.testing.assert_allclose(obs[6:9], base.tool_position, atol=1e-6)
+    np.testing.assert_allclose(obs[layout.ACHIEVED], base.cube_position, atol=1e-6)
+    np.testing.assert_allclose(obs[layout.DESIRED], base.goal, atol=1e-6)
+    np.testing.assert_allclose(obs[layout.TOOL], base.tool_position, atol=1e-6)
+    assert obs[layout.RELEASED] == 0.0 and obs[layout.ELAPSED] == 0.0
     assert base.goal.tolist() in shelf.goal_set("uniform:5", seed=1).tolist()
+    moved, *_ = env.step(np.array([0.0, 0.0, 1.0, 0.0], dtype=np.float32))  # up, holding on
+    assert moved[flat_slice("tool_velocity")][2] > 0.05 and moved[layout.ELAPSED] == pytest.approx(1 / base.horizon)
+    np.testing.assert_allclose(moved[flat_slice("cube_velocity")], moved[flat_slice("tool_velocity")], atol=0.05)
+    released, *_ = env.step(np.array([0.0, 0.0, 0.0, 1.0], dtype=np.float32))
+    assert released[layout.RELEASED] == 1.0 and released[layout.ELAPSED] == pytest.approx(2 / base.horizon)
 
 
 def test_seeded_resets_and_rollouts_are_reproducible():

@@ -28,23 +28,16 @@ import numpy as np
 
 from watchdemo.core.errors import UserError
 from watchdemo.demos import segment
-from watchdemo.record import protocol
 from watchdemo.demos.retarget import EnvTiming, retarget
+from watchdemo.envs.observation import flat_names
+from watchdemo.record import protocol
 
 MANIFEST = "demos.json"
 TRAJECTORIES = "trajectories"
 PLOT = "demos.png"
 FORMAT = "watchdemo-demos-1"
-#: Flattened observation layout of the env (``FlattenObservation`` orders the Dict keys by name).
-OBSERVATION_LAYOUT = (
-    *(f"achieved_goal_{a}" for a in "xyz"),
-    *(f"desired_goal_{a}" for a in "xyz"),
-    *(f"tool_{a}" for a in "xyz"),
-    *(f"tool_velocity_{a}" for a in "xyz"),
-    *(f"cube_velocity_{a}" for a in "xyz"),
-    "released",
-    "elapsed_fraction",
-)
+#: Flattened observation layout of the env, by column (written into ``demos.json``).
+OBSERVATION_LAYOUT = flat_names()
 #: Seed of the MC-dropout masks, so that building is repeatable.
 MC_SEED = 0
 #: Demos whose wrist samples are multimodal more often than this are flagged.

@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from watchdemo.envs import goals as shelf
+from watchdemo.envs.observation import observation_slice
 
 #: A plan turns (start, goal) into the waypoints the tool passes through, last one the release point.
 Plan = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -26,6 +27,8 @@ Plan = Callable[[np.ndarray, np.ndarray], np.ndarray]
 CARRY_CLEARANCE = 0.006
 #: Gap between the cube's front face and the shelf's front when the via-point path turns inwards.
 APPROACH_GAP = 0.03
+
+_TOOL, _ELAPSED = observation_slice("tool"), observation_slice("elapsed_fraction")
 
 
 def action_towards(tool: np.ndarray, target: np.ndarray, step_length: float, release: bool = False) -> np.ndarray:
@@ -87,7 +90,7 @@ class WaypointController:
     def __call__(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """The action for Dict observation ``obs``."""
         state = obs["observation"]
-        tool, elapsed = state[:3].astype(float), float(state[10])
+        tool, elapsed = state[_TOOL].astype(float), float(state[_ELAPSED][0])
         if elapsed == 0.0:
             self._waypoints = self.plan(tool, np.asarray(obs["desired_goal"], dtype=float))
             self._next = 0

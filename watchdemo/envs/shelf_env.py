@@ -36,6 +36,7 @@ from gymnasium import spaces
 
 from watchdemo.envs import goals as shelf
 from watchdemo.envs.ik import DampedLeastSquaresIK
+from watchdemo.envs.observation import OBSERVATION_SIZE
 
 MODEL_PATH = Path(__file__).with_name("assets") / "shelf_place.xml"
 ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
@@ -137,7 +138,7 @@ class ShelfPlaceEnv(gym.Env):
         far = np.full(3, 2.0, dtype=np.float32)
         self.observation_space = spaces.Dict(
             {
-                "observation": spaces.Box(-10.0, 10.0, shape=(11,), dtype=np.float32),
+                "observation": spaces.Box(-10.0, 10.0, shape=(OBSERVATION_SIZE,), dtype=np.float32),
                 "achieved_goal": spaces.Box(-far, far, dtype=np.float32),
                 "desired_goal": spaces.Box(-far, far, dtype=np.float32),
             }

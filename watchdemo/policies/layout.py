@@ -1,15 +1,15 @@
-"""Where things sit in the flattened shelf observation (17 values) that every learner sees.
+"""Where things sit in the flattened shelf observation that every learner sees.
 
-``gymnasium.wrappers.FlattenObservation`` concatenates the Dict's parts in key order:
-``achieved_goal`` (cube centre), ``desired_goal`` (the goal), ``observation`` (tool position,
-tool velocity, cube velocity, released flag, elapsed fraction of the episode).
+Derived from the env's own layout (:mod:`watchdemo.envs.observation`), so it cannot drift from it.
 """
 
 from __future__ import annotations
 
-ACHIEVED = slice(0, 3)
-DESIRED = slice(3, 6)
-TOOL = slice(6, 9)
-RELEASED = 15
-ELAPSED = 16
-SIZE = 17
+from watchdemo.envs.observation import flat_names, flat_slice
+
+ACHIEVED = flat_slice("achieved_goal")
+DESIRED = flat_slice("desired_goal")
+TOOL = flat_slice("tool")
+RELEASED = flat_slice("released").start
+ELAPSED = flat_slice("elapsed_fraction").start
+SIZE = len(flat_names())
