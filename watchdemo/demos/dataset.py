@@ -147,11 +147,13 @@ def build_demos(
         truth = _Truth.load(truth_path) if truth_path is not None else None
         notes += [f"{Path(path).name}: {note}" for note in found.notes]
         sessions.append({"path": str(path), "truth": None if truth_path is None else str(truth_path), **found.info})
-        for demo in tqdm(found.demos, desc=f"replaying {Path(path).name}", disable=not progress, leave=False):
-            result = replay(env, demo.pop("_path"), np.asarray(demo["goal"]))
-            clock = demo.pop("_clock")
+        for found_demo in tqdm(found.demos, desc=f"replaying {Path(path).name}", disable=not progress, leave=False):
+            demo = found_demo.record
+            result = replay(env, found_demo.path, np.asarray(demo["goal"]))
             if truth is not None:
-                demo.update(truth.compare(clock, np.asarray(demo["demo_wrist_world"]), np.asarray(demo["wrist_world"])))
+                demo.update(
+                    truth.compare(found_demo.clock_s, np.asarray(demo["demo_wrist_world"]), np.asarray(demo["wrist_world"]))
+                )
             demo.update(
                 index=len(records),
                 replay_success=result.success,
@@ -278,8 +280,24 @@ def plot_demos(demo_set: DemoSet, path: str | os.PathLike) -> None:
 
 
 @dataclasses.dataclass
+class FoundDemo:
+    """A demo found in a session and placed in the robot's world, before it is replayed.
+
+    Attributes:
+        record: what ``demos.json`` keeps of it (session, rows, sources, timing, goal, paths,
+            corrections, spread; replay and truth figures are added when it is replayed).
+        path: the tool path to replay, ``(T, 3)`` world frame, one point per control step.
+        clock_s: the watch time of each of its datagrams (to line it up with a truth file).
+    """
+
+    record: dict[str, Any]
+    path: np.ndarray
+    clock_s: np.ndarray
+
+
+@dataclasses.dataclass
 class _SessionDemos:
-    demos: list[dict[str, Any]]
+    demos: list[FoundDemo]
     notes: list[str]
     info: dict[str, Any]
 
@@ -355,29 +373,26 @@ def _session_demos(
         multimodal = float(np.mean(pose.multimodal[mine]))
         if multimodal > MULTIMODAL_WARN_FRACTION:
             notes.append(f"demo at {begin:.1f} s: the pose model was unsure between two arm poses {100 * multimodal:.0f}% of the time")
-        demos.append(
-            {
-                "session": str(path),
-                "rows": [int(order[seg.start]), int(order[seg.stop - 1]) + 1],
-                "segment_source": seg.source,
-                "goal_source": seg.goal_source,
-                "start_s": round(float(begin), 3),
-                "duration_s": round(float(times[seg.stop - 1] - times[seg.start]), 3),
-                "goal": np.round(path_found.goal, 4).tolist(),
-                "wrist_world": np.round(path_found.wrist_world, 4).tolist(),
-                "demo_wrist_world": np.round(path_found.demo_wrist_world, 4).tolist(),
-                "wrist_spread_m": round(float(np.mean(pose.wrist_spread[mine])), 4),
-                "multimodal_fraction": round(multimodal, 3),
-                "overlaps_lost_data": overlaps_loss,
-                "path_world": np.round(path_found.path, 4).tolist(),
-                "start_correction_m": round(path_found.start_correction_m, 4),
-                "goal_correction_m": round(path_found.goal_correction_m, 4),
-                "clearance_correction_m": round(path_found.clearance_correction_m, 4),
-                "time_scale": round(path_found.time_scale, 3),
-                "_path": path_found.path,
-                "_clock": times[rows],
-            }
-        )
+        record = {
+            "session": str(path),
+            "rows": [int(order[seg.start]), int(order[seg.stop - 1]) + 1],
+            "segment_source": seg.source,
+            "goal_source": seg.goal_source,
+            "start_s": round(float(begin), 3),
+            "duration_s": round(float(times[seg.stop - 1] - times[seg.start]), 3),
+            "goal": np.round(path_found.goal, 4).tolist(),
+            "wrist_world": np.round(path_found.wrist_world, 4).tolist(),
+            "demo_wrist_world": np.round(path_found.demo_wrist_world, 4).tolist(),
+            "wrist_spread_m": round(float(np.mean(pose.wrist_spread[mine])), 4),
+            "multimodal_fraction": round(multimodal, 3),
+            "overlaps_lost_data": overlaps_loss,
+            "path_world": np.round(path_found.path, 4).tolist(),
+            "start_correction_m": round(path_found.start_correction_m, 4),
+            "goal_correction_m": round(path_found.goal_correction_m, 4),
+            "clearance_correction_m": round(path_found.clearance_correction_m, 4),
+            "time_scale": round(path_found.time_scale, 3),
+        }
+        demos.append(FoundDemo(record, path_found.path, times[rows]))
     info = {
         "placement": session.placement.to_dict(),
         "arm_lengths_m": [upper, lower],
