@@ -3,7 +3,7 @@
     .venv/bin/python experiments/virtual_watch_statistics.py [--subjects 12] [--seconds 60]
 
 Pools natural random motion of many virtual subjects and prints, beside the statistics of the seed
-authors' real watch-only recordings (``reference/watch-protocol.md``, last section), the same
+authors' real watch-only recordings (``REAL`` below, from the statistics the authors stored with their models), the same
 statistics of the simulated datagrams; and the error of the heading that calibration finds (the
 largest error of the sensor model that no pose model can learn away). Writes
 ``experiments/results/virtual_watch_statistics.json``.

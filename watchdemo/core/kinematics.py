@@ -1,6 +1,6 @@
 """Kinematics of the left arm in the body frame: joint angles, segment rotations, joint positions.
 
-Frames (DESIGN.md): the body frame has its origin at the left shoulder, x forward, y left, z up.
+Frames (``docs/frames-and-files.md``): the body frame has its origin at the left shoulder, x forward, y left, z up.
 Each arm segment has its own frame whose **x axis runs along the bone**, from the proximal joint to
 the distal one; a segment's rotation maps its frame into the body frame. So
 

@@ -1,8 +1,8 @@
 """The seed authors' CSV format (their watch-only data set): import for training, export of ours.
 
-Column names are those of ``reference/wearmocap-dataset.md``. Their body frame is left-handed:
-X along the right arm in a T-pose, Y up, Z forward, origin at the hip. Ours (DESIGN.md) is
-right-handed: x forward, y left, z up, origin at the left shoulder. The conversion happens here
+Column names are those of the authors' own description of their data set. Their body frame is
+left-handed: X along the right arm in a T-pose, Y up, Z forward, origin at the hip. Ours
+(``docs/frames-and-files.md``) is right-handed: x forward, y left, z up, origin at the left shoulder. The conversion happens here
 and nowhere else:
 
 - vectors: ``v_ours = M v_theirs`` with ``M`` mapping (X, Y, Z) to (-y, z, x); positions are taken

@@ -1,6 +1,6 @@
 """Sessions on disk: the MCAP channels, schemas and metadata of a recording, written and read back.
 
-A session file holds (see DESIGN.md):
+A session file holds (see ``docs/frames-and-files.md``):
 
 - ``/watch/imu_raw``: each accepted IMU datagram's 112 bytes, verbatim; log time = host receive time.
 - ``/watch/imu``: the same sample decoded, JSON with a JSON Schema, for Foxglove and other viewers.
@@ -82,7 +82,7 @@ AUDIO_RAW_ENCODING = "pcm-s16le-mono-44000"
 IMU_SCHEMA_NAME = "watchdemo.WatchImu"
 IMU_SCHEMA: dict[str, Any] = {
     "title": IMU_SCHEMA_NAME,
-    "description": "One IMU datagram of the watch app, decoded; see reference/watch-protocol.md.",
+    "description": "One IMU datagram of the watch app, decoded; see docs/watch-protocol.md.",
     "type": "object",
     "properties": {name: {"type": "number", "description": doc} for name, doc in protocol.IMU_FIELD_DOCS},
     "required": list(protocol.IMU_FIELDS),
