@@ -8,14 +8,15 @@ import pytest
 from watchdemo.core.errors import UserError
 from watchdemo.core.rotations import quat_multiply
 from watchdemo.pose.calibration import (
+    CALIBRATION_HOLD,
     calibrate,
     calibration_changes,
     calibration_from_fields,
     estimate_calibration,
     infer_convention,
-    still_holds,
     worn_wrist,
 )
+from watchdemo.pose.holds import still_holds
 from watchdemo.record.protocol import IMU_INDEX
 from watchdemo.sim.virtual_human import sample_subject
 from watchdemo.sim.virtual_session import PHASES, make_session
@@ -128,10 +129,12 @@ def test_a_twitch_does_not_split_an_older_hold(monkeypatch):
     fields = session.fields.copy()
     middle = chest[len(chest) // 2]
     fields[middle : middle + 3, IMU_INDEX["gyro_x"] : IMU_INDEX["gyro_z"] + 1] += 1.0
-    first = still_holds(fields)[0]
+    elapsed = np.cumsum(np.clip(fields[:, IMU_INDEX["dt"]], 0.0, 0.1))
+    first = still_holds(fields, elapsed, CALIBRATION_HOLD)[0]
     assert first[0] <= chest[0] + 30 and first[1] >= chest[-1] - 30
     assert estimate_calibration(fields, "older").source == "estimated"
-    monkeypatch.setattr("watchdemo.pose.calibration.MERGE_GAP_S", 0.0)  # the twitch does split the raw holds
+    unmerged = dataclasses.replace(CALIBRATION_HOLD, merge_gap_s=0.0)  # the twitch does split the raw holds
+    monkeypatch.setattr("watchdemo.pose.calibration.CALIBRATION_HOLD", unmerged)
     with pytest.raises(UserError, match="calibrat"):
         estimate_calibration(fields, "older")
 

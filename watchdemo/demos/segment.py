@@ -19,20 +19,16 @@ import dataclasses
 from typing import Any, Callable, Sequence
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 from watchdemo.core.placement import Placement
 from watchdemo.core.rotations import quat_normalize, quat_to_matrix
 from watchdemo.demos.retarget import snap_goal
-from watchdemo.record.protocol import GYRO, LACC, ROTVEC
+from watchdemo.pose.holds import Stillness, still_holds
+from watchdemo.record.protocol import ROTVEC
 
-#: Window over which angular speed and linear acceleration are averaged to judge stillness.
-STILL_WINDOW_S = 0.2
-#: Below these (window means) the watch counts as still.
-STILL_GYRO_RAD_S = 0.25
-STILL_LACC_M_S2 = 0.6
-#: Shortest still hold that counts as a rest (people hold a placed cube for about half a second).
-MIN_HOLD_S = 0.25
+#: A rest: angular speed and linear acceleration, averaged over 0.2 s, below 0.25 rad/s and
+#: 0.6 m/s^2 for at least 0.25 s (people hold a placed cube for about half a second).
+REST = Stillness(window_s=0.2, gyro_max=0.25, lacc_max=0.6, min_hold_s=0.25)
 #: Rests at the start last at least this long (people settle before each placement).
 START_REST_S = 0.8
 #: Holds whose forearm directions lie within this angle of each other are in the same posture.
@@ -98,24 +94,6 @@ class Segmentation:
     notes: list[str]
 
 
-def still_mask(fields: np.ndarray, times_s: np.ndarray) -> np.ndarray:
-    """``(N,)`` bool: the watch is still, judged on window means of angular speed and acceleration."""
-    fields = np.asarray(fields, dtype=np.float64)
-    width = max(int(round(STILL_WINDOW_S / max(float(np.median(np.diff(times_s))), 1e-3))), 1)
-    gyro = uniform_filter1d(np.linalg.norm(fields[:, GYRO], axis=1), width, mode="nearest")
-    lacc = uniform_filter1d(np.linalg.norm(fields[:, LACC], axis=1), width, mode="nearest")
-    return (gyro < STILL_GYRO_RAD_S) & (lacc < STILL_LACC_M_S2)
-
-
-def still_holds(fields: np.ndarray, times_s: np.ndarray) -> list[tuple[int, int]]:
-    """Row ranges ``[start, stop)`` where the watch is still for at least :data:`MIN_HOLD_S`."""
-    still = np.concatenate([[False], still_mask(fields, times_s), [False]])
-    edges = np.flatnonzero(np.diff(still.astype(np.int8)))
-    return [
-        (int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if times_s[b - 1] - times_s[a] >= MIN_HOLD_S
-    ]
-
-
 def gaps(times_s: np.ndarray, max_gap_s: float = MAX_GAP_S) -> np.ndarray:
     """Rows that follow a watch-clock gap longer than ``max_gap_s`` (lost datagrams)."""
     return np.flatnonzero(np.diff(times_s) > max_gap_s) + 1
@@ -176,7 +154,7 @@ def find_rests(
         placement: the session's placement.
         first_row: rows before it are not searched.
     """
-    holds = [(a, b) for a, b in still_holds(fields, times_s) if b > first_row]
+    holds = [(a, b) for a, b in still_holds(fields, times_s, REST) if b > first_row]
     if not holds:
         return Rests([], np.zeros((0, 3)), np.zeros(0, dtype=bool))
     positions = placement.body_to_world(np.stack([_hold_position(wrist_at, a, b) for a, b in holds]))

@@ -32,11 +32,11 @@ import numpy as np
 
 from watchdemo.core.errors import UserError
 from watchdemo.core.rotations import heading, quat_normalize, quat_to_matrix, rot_z
+from watchdemo.pose.holds import Stillness, still_holds
 from watchdemo.record.protocol import (
     CAL_QUAT,
     CONVENTIONS,
     GRAV,
-    GYRO,
     HPA_PER_METRE,
     IMU_INDEX,
     LEVEL_GRAVITY_Z,
@@ -49,13 +49,10 @@ _CAL_PRESSURE = IMU_INDEX["cal_pressure"]
 _DT = IMU_INDEX["dt"]
 _GRAV_Z = IMU_INDEX["grav_z"]
 
-#: Angular speed (rad/s, smoothed) below which the watch counts as held still.
-STILL_GYRO_RAD_S = 0.12
-#: Shortest still hold accepted as a calibration step (the app records three seconds).
-MIN_HOLD_S = 2.0
-#: Still stretches this close together count as one hold: a twitch (which the smoothing widens to
-#: about a quarter of a second) does not end a hold.
-MERGE_GAP_S = 0.5
+#: An older release's calibration step: angular speed, averaged over a quarter second, below
+#: 0.12 rad/s for at least 2 s (the app records three); stretches up to 0.5 s apart are one hold, so
+#: a twitch (which the averaging widens to about a quarter of a second) does not end it.
+CALIBRATION_HOLD = Stillness(window_s=0.25, gyro_max=0.12, min_hold_s=2.0, merge_gap_s=0.5)
 #: Largest forearm pitch of the arm-forward hold, as the sine of the angle (30 degrees).
 FORWARD_PITCH_MAX = 0.5
 #: Longest gap between the chest hold and the forward hold.
@@ -192,26 +189,6 @@ def infer_convention(fields: np.ndarray) -> tuple[str | None, str]:
     )
 
 
-def still_holds(fields: np.ndarray, min_hold_s: float = MIN_HOLD_S) -> list[tuple[int, int]]:
-    """Row ranges ``[start, stop)`` in which the watch is held still for at least ``min_hold_s``."""
-    fields = np.asarray(fields, dtype=float)
-    dt = np.clip(fields[:, _DT], 1e-3, 0.1)
-    # Average the angular velocity over ~0.25 s before taking its size: sensor noise cancels out,
-    # so single noisy datagrams neither break a hold nor make one.
-    width = max(int(round(0.25 / np.median(dt))), 1)
-    kernel = np.ones(width) / width
-    smooth = np.stack([np.convolve(fields[:, k], kernel, mode="same") for k in range(GYRO.start, GYRO.stop)], 1)
-    still = np.concatenate([[False], np.linalg.norm(smooth, axis=1) < STILL_GYRO_RAD_S, [False]])
-    edges = np.flatnonzero(np.diff(still.astype(int)))
-    stretches: list[list[int]] = []
-    for start, stop in zip(edges[::2], edges[1::2]):
-        if stretches and dt[stretches[-1][1] : start].sum() < MERGE_GAP_S:
-            stretches[-1][1] = int(stop)
-        else:
-            stretches.append([int(start), int(stop)])
-    return [(start, stop) for start, stop in stretches if dt[start:stop].sum() >= min_hold_s]
-
-
 def calibration_holds(fields: np.ndarray) -> tuple[slice, slice] | None:
     """The central parts of the chest-height and arm-forward holds, or None if there are none.
 
@@ -221,7 +198,7 @@ def calibration_holds(fields: np.ndarray) -> tuple[slice, slice] | None:
     """
     fields = np.asarray(fields, dtype=float)
     elapsed = np.cumsum(np.clip(fields[:, _DT], 0.0, 0.1))
-    holds = [h for h in still_holds(fields) if elapsed[h[0]] < SEARCH_S]
+    holds = [h for h in still_holds(fields, elapsed, CALIBRATION_HOLD) if elapsed[h[0]] < SEARCH_S]
     for (chest_start, chest_stop), (fwd_start, fwd_stop) in zip(holds, holds[1:]):
         gap = elapsed[fwd_start] - elapsed[chest_stop - 1]
         gravity = fields[fwd_start:fwd_stop, GRAV].mean(axis=0)
