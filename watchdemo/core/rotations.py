@@ -1,6 +1,7 @@
-"""Rotations as the pose stage uses them: quaternions (w first), matrices and the 6-D representation.
+"""Rotations as every stage uses them: quaternions (w first), matrices and the 6-D representation.
 
-All functions take batches: quaternions are ``(..., 4)`` arrays ``(w, x, y, z)``, rotation matrices
+Quaternion and matrix conversions are scipy's (:class:`scipy.spatial.transform.Rotation`), wrapped
+for the conventions here. All functions take batches: quaternions are ``(..., 4)`` arrays ``(w, x, y, z)``, rotation matrices
 ``(..., 3, 3)``. A rotation matrix ``R`` maps vectors from a child frame to its parent frame
 (``v_parent = R @ v_child``), so its columns are the child's axes seen in the parent.
 
@@ -13,21 +14,20 @@ and ``sqrt``, so they work on NumPy arrays and on torch tensors alike (the model
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def _rotations(q: np.ndarray) -> tuple[Rotation, tuple[int, ...]]:
+    """scipy Rotations of quaternions ``(..., 4)`` (w first), and the batch shape to restore."""
+    q = np.asarray(q, dtype=float)
+    return Rotation.from_quat(q.reshape(-1, 4), scalar_first=True), q.shape[:-1]
 
 
 def quat_multiply(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """Hamilton product ``q1 * q2`` (apply ``q2`` first, then ``q1``)."""
-    w1, x1, y1, z1 = np.moveaxis(np.asarray(q1, dtype=float), -1, 0)
-    w2, x2, y2, z2 = np.moveaxis(np.asarray(q2, dtype=float), -1, 0)
-    return np.stack(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ],
-        axis=-1,
-    )
+    """Hamilton product ``q1 * q2`` of unit quaternions (apply ``q2`` first, then ``q1``); broadcasts."""
+    a, b = np.broadcast_arrays(np.asarray(q1, dtype=float), np.asarray(q2, dtype=float))
+    (first, shape), (second, _) = _rotations(a), _rotations(b)
+    return (first * second).as_quat(scalar_first=True).reshape(*shape, 4)
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -42,62 +42,29 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)``."""
-    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-        ],
-        axis=-2,
-    )
+    """Rotation matrices ``(..., 3, 3)`` of quaternions ``(..., 4)`` (normalised first)."""
+    rotations, shape = _rotations(q)
+    return rotations.as_matrix().reshape(*shape, 3, 3)
 
 
 def matrix_to_quat(m: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w >= 0) of rotation matrices, numerically stable for every rotation."""
+    """Unit quaternions (w >= 0) of rotation matrices ``(..., 3, 3)``."""
     m = np.asarray(m, dtype=float)
-    # Shepperd's method: pick the largest of the four squared components to divide by.
-    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    squares = np.stack(
-        [
-            1 + trace,
-            1 + 2 * m[..., 0, 0] - trace,
-            1 + 2 * m[..., 1, 1] - trace,
-            1 + 2 * m[..., 2, 2] - trace,
-        ],
-        axis=-1,
-    )
-    best = np.argmax(squares, axis=-1)
-    s = np.sqrt(np.maximum(np.take_along_axis(squares, best[..., None], axis=-1)[..., 0], 1e-12))
-    candidates = np.stack(
-        [
-            np.stack([s, (m[..., 2, 1] - m[..., 1, 2]) / s, (m[..., 0, 2] - m[..., 2, 0]) / s,
-                      (m[..., 1, 0] - m[..., 0, 1]) / s], axis=-1),
-            np.stack([(m[..., 2, 1] - m[..., 1, 2]) / s, s, (m[..., 0, 1] + m[..., 1, 0]) / s,
-                      (m[..., 0, 2] + m[..., 2, 0]) / s], axis=-1),
-            np.stack([(m[..., 0, 2] - m[..., 2, 0]) / s, (m[..., 0, 1] + m[..., 1, 0]) / s, s,
-                      (m[..., 1, 2] + m[..., 2, 1]) / s], axis=-1),
-            np.stack([(m[..., 1, 0] - m[..., 0, 1]) / s, (m[..., 0, 2] + m[..., 2, 0]) / s,
-                      (m[..., 1, 2] + m[..., 2, 1]) / s, s], axis=-1),
-        ],
-        axis=-2,
-    )
-    q = 0.5 * np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
-    return np.where(q[..., :1] < 0, -q, q)
+    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat(canonical=True, scalar_first=True).reshape(*m.shape[:-2], 4)
+
+
+def mean_quaternion(quats: np.ndarray) -> np.ndarray:
+    """The mean orientation of quaternions ``(N, 4)`` (Markley's, as scipy computes it), w >= 0."""
+    rotations, _ = _rotations(quats)
+    return rotations.mean().as_quat(canonical=True, scalar_first=True)
 
 
 def axis_angle_to_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotation matrices about ``axis`` (``(..., 3)`` or ``(3,)``) by ``angle`` radians (Rodrigues)."""
+    """Rotation matrices about ``axis`` (``(..., 3)`` or ``(3,)``) by ``angle`` radians; broadcasts."""
     axis = np.asarray(axis, dtype=float)
     axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    angle = np.asarray(angle, dtype=float)[..., None, None]
-    x, y, z = np.moveaxis(axis, -1, 0)
-    zero = np.zeros_like(x)
-    k = np.stack(
-        [np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2
-    )
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+    rotvec = axis * np.asarray(angle, dtype=float)[..., None]
+    return Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_matrix().reshape(*rotvec.shape[:-1], 3, 3)
 
 
 def rot_x(angle: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ import dataclasses
 import numpy as np
 
 from watchdemo.core.errors import UserError
-from watchdemo.core.rotations import heading, quat_normalize, quat_to_matrix, rot_z
+from watchdemo.core.rotations import heading, mean_quaternion, quat_normalize, quat_to_matrix, rot_z
 from watchdemo.pose.holds import Stillness, still_holds
 from watchdemo.record.protocol import (
     CAL_QUAT,
@@ -239,7 +239,7 @@ def estimate_calibration(fields: np.ndarray, convention: str = "current") -> Cal
                 "the recording carries no calibration and none could be found in it: hold the watch level to the "
                 "ground and parallel to the hip until the app shows 'Posture Good', then start streaming"
             )
-        quat, pressure = _average_quaternion(fields[hold, ROTVEC]), fields[hold, _PRESSURE].mean()
+        quat, pressure = mean_quaternion(fields[hold, ROTVEC]), fields[hold, _PRESSURE].mean()
     else:
         holds = calibration_holds(fields)
         if holds is None:
@@ -248,7 +248,7 @@ def estimate_calibration(fields: np.ndarray, convention: str = "current") -> Cal
                 "(hold it at chest height, then stretch the arm forward, 3 s each) at the start of the recording"
             )
         chest, forward = holds
-        quat, pressure = _average_quaternion(fields[forward, ROTVEC]), fields[chest, _PRESSURE].mean()
+        quat, pressure = mean_quaternion(fields[forward, ROTVEC]), fields[chest, _PRESSURE].mean()
     return Calibration(
         heading_rad=facing_heading(quat, convention),
         reference_pressure_hpa=reference_pressure(pressure, convention),
@@ -278,7 +278,7 @@ def worn_wrist(fields: np.ndarray, calibration: Calibration) -> str | None:
     holds = calibration_holds(fields)
     if holds is None:
         return None
-    forearm = calibration.orientation(_average_quaternion(fields[holds[0], ROTVEC]))[:, 0]
+    forearm = calibration.orientation(mean_quaternion(fields[holds[0], ROTVEC]))[:, 0]
     if forearm[1] <= -WRIST_SIDEWAYS_MIN:
         return "left"
     if forearm[1] >= WRIST_SIDEWAYS_MIN:
@@ -333,13 +333,6 @@ def _middle(start: int, stop: int) -> slice:
     """The central 80 % of a hold: its edges may still carry the motion into or out of it."""
     trim = (stop - start) // 10
     return slice(start + trim, stop - trim)
-
-
-def _average_quaternion(quats: np.ndarray) -> np.ndarray:
-    """Mean of nearby unit quaternions (signs aligned to the first), as the watch app averages them."""
-    quats = np.asarray(quats, dtype=float)
-    signs = np.where(quats @ quats[0] < 0.0, -1.0, 1.0)
-    return quat_normalize((quats * signs[:, None]).mean(axis=0))
 
 
 def require_left_wrist(calibration: Calibration, handedness: str | None, source: str) -> None:
