@@ -37,6 +37,19 @@ def test_their_frame_is_left_handed_y_up_z_forward(data, tmp_path):
     np.testing.assert_allclose(hand[:, 1], wrist[start:stop, 2], atol=1e-6)  # their Y = our up z
 
 
+def test_segment_columns_follow_their_six_d_layout_and_kinematics(data, tmp_path):
+    """Their 6-D is the matrix's first two columns read row by row, and their bone is (-length, 0, 0):
+    so columns 1, 3, 5 of the forearm's 6-D, times minus its length, run from the elbow to the hand."""
+    columns = read_csv(export_csv(data, tmp_path)[0])
+    xyz = lambda name: np.stack([columns[f"{name}_{a}"] for a in "xyz"], 1)  # noqa: E731
+    forearm = xyz("gt_hand_orig_cal") - xyz("gt_larm_orig_cal")
+    upper_arm = xyz("gt_larm_orig_cal") - xyz("gt_uarm_orig_cal")
+    for bone, prefix in ((forearm, "gt_larm_6drr_cal"), (upper_arm, "gt_uarm_6drr_cal")):
+        first_column = np.stack([columns[f"{prefix}_{i}"] for i in (1, 3, 5)], 1)
+        length = np.linalg.norm(bone, axis=1, keepdims=True)
+        np.testing.assert_allclose(-length * first_column, bone, atol=1e-5)
+
+
 def test_files_that_are_not_in_their_format_are_user_errors(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")

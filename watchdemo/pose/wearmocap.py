@@ -62,6 +62,20 @@ EXPORT_BONE_P = np.diag([-1.0, 1.0, 1.0])
 EXPORT_SHOULDER_FROM_HIP = np.array([-0.17, 0.45, 0.0])
 
 
+def to_their_sixd(m: np.ndarray) -> np.ndarray:
+    """The authors' 6-D layout of rotation matrices ``(..., 3, 3)``: the first two columns read row by
+    row, ``[r11, r12, r21, r22, r31, r32]`` (their ``rot_mat_1x9_to_six_drr_1x6``); ours reads them
+    column by column (:func:`watchdemo.core.rotations.matrix_to_sixd`)."""
+    m = np.asarray(m, dtype=float)
+    return m[..., :, :2].reshape(*m.shape[:-2], 6)
+
+
+def from_their_sixd(d: np.ndarray) -> np.ndarray:
+    """Rotation matrices from the authors' 6-D layout (Gram-Schmidt, as :func:`to_their_sixd` reads)."""
+    d = np.asarray(d, dtype=float)
+    return sixd_to_matrix(d[..., [0, 2, 4, 1, 3, 5]])
+
+
 def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """The columns of one CSV file as float arrays; raises :class:`UserError` if any are missing."""
     path = Path(path)
@@ -94,11 +108,11 @@ def import_csv(path: str | os.PathLike, subject: int = 0) -> PoseDataset:
     shoulder = block("gt_uarm_orig_cal_", _XYZ)
     elbow_t = block("gt_larm_orig_cal_", _XYZ) - shoulder
     wrist_t = block("gt_hand_orig_cal_", _XYZ) - shoulder
-    upper_t = sixd_to_matrix(block("gt_uarm_6drr_cal_", "123456"))
-    lower_t = sixd_to_matrix(block("gt_larm_6drr_cal_", "123456"))
+    upper_t = from_their_sixd(block("gt_uarm_6drr_cal_", "123456"))
+    lower_t = from_their_sixd(block("gt_larm_6drr_cal_", "123456"))
     upper = M @ upper_t @ _bone_permutation(upper_t, elbow_t)
     lower = M @ lower_t @ _bone_permutation(lower_t, wrist_t - elbow_t)
-    watch = M @ sixd_to_matrix(block("sw_6drr_cal_", "123456")) @ S
+    watch = M @ from_their_sixd(block("sw_6drr_cal_", "123456")) @ S
     features = np.concatenate(
         [
             columns["sw_dt"][:, None],
@@ -159,10 +173,10 @@ def _write_recording(path: Path, data: PoseDataset, rows: slice) -> None:
             dt[:, None],
             np.stack([clock // 3600 % 24, clock // 60 % 60, np.floor(clock % 60), np.round(clock % 1 * 1e9)], axis=1),
             features[:, 1:13],
-            matrix_to_sixd(watch_t),
+            to_their_sixd(watch_t),
             features[:, 19:20],
-            matrix_to_sixd(to_theirs(lower)),
-            matrix_to_sixd(to_theirs(upper)),
+            to_their_sixd(to_theirs(lower)),
+            to_their_sixd(to_theirs(upper)),
             wrist @ M + shoulder,  # rows: (M.T @ v).T == v @ M
             elbow @ M + shoulder,
             shoulder,
