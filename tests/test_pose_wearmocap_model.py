@@ -1,0 +1,54 @@
+"""The seed authors' real-data model through our pipeline: their conventions, by name, no pickle."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from watchdemo.cli import main
+from watchdemo.pose.inference import PosePredictor
+from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def authors():
+    return PosePredictor.load("wearmocap-2023-12")
+
+
+def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a, b = (v / np.linalg.norm(v, axis=1, keepdims=True) for v in (a, b))
+    return np.degrees(np.arccos(np.clip((a * b).sum(axis=1), -1.0, 1.0)))
+
+
+def test_their_model_finds_the_forearm_of_our_virtual_people(authors):
+    """The forearm is what the watch measures: read through their conventions it comes out where it is.
+
+    The upper arm it places as the real people it learned from held theirs (about 20 degrees below
+    horizontal), far from the virtual people's: the check of how real they are, not of the conventions.
+    """
+    data = synthetic_dataset(subject_seeds("eval", 1, seed=5), SyntheticSpec(random_seconds=20, shelf_goals=0), progress=False)
+    pose = authors.predict_rows(data.features, data.sequence_start, data.upper_len, data.lower_len, mc_samples=0)
+    elbow, wrist = data.positions()
+    forearm_error = _angles_deg(pose.wrist_mean - pose.elbow_mean, wrist - elbow)[data.scored]
+    assert np.median(forearm_error) < 15.0
+    np.testing.assert_allclose(np.linalg.norm(pose.elbow_mean, axis=1), data.upper_len, rtol=1e-5)
+
+
+def test_mc_samples_spread_and_dropout_off_is_deterministic(authors):
+    data = synthetic_dataset(subject_seeds("eval", 1, seed=6), SyntheticSpec(random_seconds=5, shelf_goals=0), progress=False)
+    rows = np.arange(0, len(data), 50)
+    args = (data.features, data.sequence_start, data.upper_len, data.lower_len)
+    off = [authors.predict_rows(*args, mc_samples=0, rows=rows).wrist_mean for _ in range(2)]
+    np.testing.assert_array_equal(off[0], off[1])
+    sampled = authors.predict_rows(*args, mc_samples=20, rows=rows, return_samples=True)
+    assert sampled.wrist_samples.shape == (len(rows), 20, 3) and sampled.wrist_spread.mean() > 0.005
+
+
+def test_pose_eval_takes_it_by_name(capsys):
+    argv = ["pose", "eval", "--model", "wearmocap-2023-12", "--subjects", "1", "--seconds", "8", "--mc-samples", "5", "--json"]
+    assert main(argv) == 0
+    metrics = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert metrics["n_samples"] > 100 and 5.0 < metrics["combined_mean_cm"] < 60.0
