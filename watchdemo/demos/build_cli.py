@@ -39,7 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                        help="the virtual watch's ground truth of a session (once per session, in order): "
                        "reports the wrist path error against it")
     build.add_argument("--model", type=Path, default=None, metavar="MODEL.pt",
-                       help="pose model (default: the one shipped with the package)")
+                       help="pose model, or wearmocap-2023-12 for the seed authors' model trained on real people "
+                            "(default: the one shipped with the package)")
     build.add_argument("--mc-samples", type=count, default=None, metavar="N",
                        help="MC-dropout samples per datagram for the spread (default: 30; 0 switches dropout off)")
     build.add_argument("--upper-arm", type=float, default=None, metavar="M",

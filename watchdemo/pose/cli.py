@@ -51,7 +51,8 @@ def _positive(text: str) -> float:
 
 def _model_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", type=Path, default=None, metavar="MODEL.pt",
-                        help="pose model file (default: the model shipped with the package)")
+                        help="pose model file, or wearmocap-2023-12 for the seed authors' model trained on real "
+                             "people (default: the model shipped with the package)")
 
 
 def _data_options(parser: argparse.ArgumentParser, subjects: int, what: str) -> None:

@@ -38,7 +38,7 @@ def _scored_errors(predictor: PosePredictor, data: PoseDataset, mc_samples: int)
     """Wrist error, elbow error and wrist spread (metres) of every scored row of ``data``."""
     rows = np.flatnonzero(data.scored)
     result = predictor.predict_rows(
-        data.features[:, : predictor.model.config.n_features],
+        data.features,
         data.sequence_start,
         data.upper_len,
         data.lower_len,

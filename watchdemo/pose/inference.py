@@ -92,7 +92,12 @@ class PosePredictor:
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> PosePredictor:
-        """Load a model file, by default the one shipped in the package."""
+        """Load a model file, by default the one shipped in the package; ``wearmocap-2023-12`` names
+        the seed authors' real-data model (:mod:`watchdemo.pose.wearmocap_model`)."""
+        if path is not None and str(path) == "wearmocap-2023-12":
+            from watchdemo.pose.wearmocap_model import WearMoCapPredictor
+
+            return WearMoCapPredictor.load()
         if path is None:
             path = Path(str(resources.files("watchdemo.pose").joinpath(DEFAULT_MODEL)))
         path = Path(path)
@@ -154,7 +159,8 @@ class PosePredictor:
         rows = np.arange(len(features)) if rows is None else np.asarray(rows)
         upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
         lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
-        trunk = self._trunk_features(torch.from_numpy(np.ascontiguousarray(features, dtype=np.float32)), sequence_start, rows)
+        features = np.ascontiguousarray(features[:, : self.model.config.n_features], dtype=np.float32)
+        trunk = self._trunk_features(torch.from_numpy(features), sequence_start, rows)
         masks = self.model.dropout_masks(mc_samples) if mc_samples > 0 else None
         parts = []
         chunk = max(_HEAD_BATCH // max(mc_samples, 1), 1)
