@@ -90,6 +90,10 @@ def test_eval_prints_metrics_as_json_last_and_writes_a_histogram(tmp_path, capsy
         assert key in metrics
     # MC dropout on: the wrist samples spread, and wider where the estimate is further off.
     assert metrics["wrist_spread_mean_cm"] > 0.1 and metrics["wrist_spread_error_correlation"] > 0.0
+    assert metrics["spread_error_correlation"] == metrics["wrist_spread_error_correlation"]
+    # The shipped spread is calibrated: its 50% region holds the truth far less often than its 90% one,
+    # and the 90% one most of the time (on this small draw; experiments/calibrate_spread.py measures it).
+    assert metrics["coverage_50"] < metrics["coverage_90"] and metrics["coverage_90"] > 0.6
     assert (tmp_path / "pose_error_histogram.png").stat().st_size > 1000
 
 

@@ -61,8 +61,12 @@ def test_mc_samples_are_returned_and_summarised(predictor):
     np.testing.assert_allclose(result.wrist_std, result.wrist_samples.std(axis=1), atol=1e-5)
     assert result.multimodal.shape == (n,) and result.wrist_spread.shape == (n,)
     assert np.all(result.wrist_std > 0)
-    # Elbows lie on the sphere of the upper arm's length about the shoulder (6-D rotation target).
-    np.testing.assert_allclose(np.linalg.norm(result.elbow_samples, axis=-1), 0.3, atol=1e-4)
+    # The shipped model's spread is calibrated (widened about the mean); without it, the elbows
+    # lie on the sphere of the upper arm's length about the shoulder (6-D rotation target).
+    assert predictor.spread_scale > 1.0
+    raw = PosePredictor(predictor.model, {"spread_scale": 1.0})
+    draws = raw.predict_session(session.fields, 0.3, 0.25, mc_samples=40, return_samples=True)
+    np.testing.assert_allclose(np.linalg.norm(draws.elbow_samples, axis=-1), 0.3, atol=1e-4)
 
 
 def test_bad_fields_are_a_user_error(predictor):

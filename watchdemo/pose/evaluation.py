@@ -28,14 +28,39 @@ def error_summary(wrist_error_m: np.ndarray, elbow_error_m: np.ndarray) -> dict[
     return summary
 
 
+#: Floor of the per-axis spread in the uncertainty figures (a spread of zero would claim certainty).
+MIN_STD_M = 1e-3
+
+
 def dataset_errors(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> tuple[np.ndarray, np.ndarray]:
     """Wrist and elbow errors (metres) of every scored row of ``data``."""
-    wrist_error, elbow_error, _ = _scored_errors(predictor, data, mc_samples)
+    wrist_error, elbow_error, _, _ = _scored_errors(predictor, data, mc_samples)
     return wrist_error, elbow_error
 
 
-def _scored_errors(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> tuple[np.ndarray, ...]:
-    """Wrist error, elbow error and wrist spread (metres) of every scored row of ``data``."""
+def wrist_z2(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> np.ndarray:
+    """Squared Mahalanobis distance of the true wrist from the estimate, per scored row, under the
+    per-axis spread of the MC samples (chi-squared with 3 degrees of freedom if the spread is right)."""
+    return _scored_errors(predictor, data, mc_samples)[3]["z2"]
+
+
+def uncertainty_summary(wrist_error: np.ndarray, wrist_spread: np.ndarray, z2: np.ndarray, log_std: np.ndarray) -> dict[str, float]:
+    """How well the wrist spread describes the error: coverage of the 50% and 90% regions (should be
+    0.5 and 0.9), the spread-error correlation over rows, and the Gaussian negative log-likelihood
+    of the true wrist (nats, metres)."""
+    from scipy.stats import chi2
+
+    return {
+        "coverage_50": float(np.mean(z2 <= chi2.ppf(0.5, 3))),
+        "coverage_90": float(np.mean(z2 <= chi2.ppf(0.9, 3))),
+        "spread_error_correlation": float(np.corrcoef(wrist_spread, wrist_error)[0, 1]),
+        "nll": float(np.mean(0.5 * z2 + log_std + 1.5 * np.log(2 * np.pi))),
+    }
+
+
+def _scored_errors(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> tuple:
+    """Wrist error, elbow error and wrist spread (metres) of every scored row of ``data``, and the
+    wrist's ``z2`` and summed log spread (for :func:`uncertainty_summary`)."""
     rows = np.flatnonzero(data.scored)
     result = predictor.predict_rows(
         data.features,
@@ -48,7 +73,9 @@ def _scored_errors(predictor: PosePredictor, data: PoseDataset, mc_samples: int)
     elbow, wrist = data.positions()
     wrist_error = np.linalg.norm(result.wrist_mean - wrist[rows], axis=1)
     elbow_error = np.linalg.norm(result.elbow_mean - elbow[rows], axis=1)
-    return wrist_error, elbow_error, result.wrist_spread
+    std = np.maximum(result.wrist_std, MIN_STD_M)
+    gaussian = {"z2": (((result.wrist_mean - wrist[rows]) / std) ** 2).sum(axis=1), "log_std": np.log(std).sum(axis=1)}
+    return wrist_error, elbow_error, result.wrist_spread, gaussian
 
 
 def evaluate(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> dict:
@@ -58,7 +85,7 @@ def evaluate(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> di
     distance of the wrist samples from their mean) and ``wrist_spread_error_correlation`` (Pearson,
     over rows: 0 means the spread says nothing about how far off the estimate is).
     """
-    wrist_error, elbow_error, wrist_spread = _scored_errors(predictor, data, mc_samples)
+    wrist_error, elbow_error, wrist_spread, gaussian = _scored_errors(predictor, data, mc_samples)
     subjects = data.subject[data.scored]
     per_subject = {
         int(s): error_summary(wrist_error[subjects == s], elbow_error[subjects == s]) for s in np.unique(subjects)
@@ -67,6 +94,7 @@ def evaluate(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> di
     if mc_samples > 0 and len(wrist_error) > 1:
         overall["wrist_spread_mean_cm"] = float(100 * wrist_spread.mean())
         overall["wrist_spread_error_correlation"] = float(np.corrcoef(wrist_spread, wrist_error)[0, 1])
+        overall.update(uncertainty_summary(wrist_error, wrist_spread, gaussian["z2"], gaussian["log_std"]))
     return {
         "overall": overall,
         "per_subject": per_subject,

@@ -89,6 +89,9 @@ class PosePredictor:
     def __init__(self, model: PoseModel, metadata: dict | None = None):
         self.model = model.eval()
         self.metadata = dict(metadata or {})
+        #: Factor on the MC samples' spread, fitted on validation subjects so that the 90% region
+        #: holds the truth 90% of the time (``experiments/calibrate_spread.py``); 1 if never fitted.
+        self.spread_scale = float(self.metadata.get("spread_scale", 1.0))
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> PosePredictor:
@@ -167,7 +170,9 @@ class PosePredictor:
         for first in range(0, len(rows), chunk):
             ends = rows[first : first + chunk]
             values = self.model.sample_head(trunk[first : first + chunk], mc_samples, masks)
-            parts.append(_summarise(self.model.config.target, values, upper[ends], lower[ends], return_samples))
+            parts.append(
+                _summarise(self.model.config.target, values, upper[ends], lower[ends], return_samples, self.spread_scale)
+            )
         return _concatenate(parts)
 
     @torch.no_grad()
@@ -248,7 +253,7 @@ class StreamingPredictor:
             trunk = model.trunk(torch.from_numpy(np.stack(self._rows))[None])
         values = model.sample_head(trunk, self.mc_samples)
         upper, lower = self._lengths
-        return _summarise(model.config.target, values, upper, lower, return_samples)
+        return _summarise(model.config.target, values, upper, lower, return_samples, self.predictor.spread_scale)
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")
@@ -292,16 +297,26 @@ def _masked_var(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.where(mask, (values - mean[:, None]) ** 2, 0.0).sum(axis=1) / np.maximum(count, 1)
 
 
-def _summarise(target: str, values: torch.Tensor, upper_len, lower_len, return_samples: bool) -> PoseResult:
-    """Positions, spread and multimodality of target samples ``(S, B, size)``."""
+def _summarise(
+    target: str, values: torch.Tensor, upper_len, lower_len, return_samples: bool, spread_scale: float = 1.0
+) -> PoseResult:
+    """Positions, spread and multimodality of target samples ``(S, B, size)``.
+
+    The samples are widened about their mean by ``spread_scale`` (the calibrated spread), so the
+    returned samples and standard deviations agree; multimodality is judged on the draws themselves.
+    """
     elbow, wrist = decode_positions(target, values.numpy(), upper_len[None], lower_len[None])
     elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
+    modes = multimodal(wrist)
+    wrist_mean, elbow_mean = wrist.mean(axis=1), elbow.mean(axis=1)
+    wrist = wrist_mean[:, None] + spread_scale * (wrist - wrist_mean[:, None])
+    elbow = elbow_mean[:, None] + spread_scale * (elbow - elbow_mean[:, None])
     return PoseResult(
-        wrist_mean=wrist.mean(axis=1),
-        elbow_mean=elbow.mean(axis=1),
+        wrist_mean=wrist_mean,
+        elbow_mean=elbow_mean,
         wrist_std=wrist.std(axis=1),
         elbow_std=elbow.std(axis=1),
-        multimodal=multimodal(wrist),
+        multimodal=modes,
         wrist_samples=wrist.astype(np.float32) if return_samples else None,
         elbow_samples=elbow.astype(np.float32) if return_samples else None,
     )
