@@ -6,6 +6,7 @@ Virtual subjects from the ``train`` seed range (see :mod:`watchdemo.pose.synthet
 on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion and, apart,
 reach-and-place demos to shelf goals; writes
 ``experiments/results/default_pose.json`` with the settings, the training history and the figures.
+Then ``experiments/calibrate_spread.py --write`` fits the model's spread scale on validation subjects.
 """
 
 from __future__ import annotations
