@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -130,3 +131,37 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert error.startswith("watchdemo demos: error:") and "no such file" in error and "\n" not in error
     assert main(["demos", "build", "a.mcap", "b.mcap", "--truth", "t.npz", "--out", str(tmp_path)]) == 2
     assert "once per session" in capsys.readouterr().err
+
+
+class Payload:
+    """Encoded by jsonpickle and decoded again, it creates ``marker``: any code could run in its place."""
+
+    def __init__(self, marker) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (pathlib.Path.touch, (self.marker,))
+
+
+def test_a_jsonpickle_payload_in_the_trajectories_never_runs(marked, tmp_path):
+    # imitation stores each step's infos as jsonpickle, whose decoding can run code: a crafted folder's
+    # infos touch a marker file when imitation's own loader reads them; load_demos never decodes them.
+    import shutil
+
+    from imitation.data import serialize
+    from imitation.data.types import TrajectoryWithRew
+
+    _, folder, demo_set = marked
+    demos, marker = tmp_path / "demos", tmp_path / "marker"
+    shutil.copytree(folder / "demos", demos)
+    infos = np.array([{"note": Payload(marker)}] * len(demo_set.trajectories[0].acts))
+    crafted = [
+        TrajectoryWithRew(obs=t.obs, acts=t.acts, infos=infos, terminal=True, rews=t.rews) for t in demo_set.trajectories
+    ]
+    shutil.rmtree(demos / "trajectories")
+    serialize.save(demos / "trajectories", crafted)
+    loaded = load_demos(demos)
+    assert len(loaded.trajectories) == 6 and all(t.infos is None for t in loaded.trajectories)
+    assert not marker.exists()
+    serialize.load(demos / "trajectories")[0].infos[0]  # what imitation's loader does with them
+    assert marker.exists()

@@ -95,8 +95,9 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
 
 def run_quickstart(out: Path, seed: int = 0, timesteps: int | None = None, log: TextIO = sys.stderr) -> dict[str, Any]:
     """Run the pipeline into folder ``out``; return the report (also ``out/report.json``)."""
+    from watchdemo.core.files import atomic_write_json
     from watchdemo.policies.cli import format_summary, write_plots
-    from watchdemo.policies.config import TrainConfig, save_json
+    from watchdemo.policies.config import TrainConfig
     from watchdemo.policies.evaluate import evaluate
     from watchdemo.policies.train import train
 
@@ -126,7 +127,7 @@ def run_quickstart(out: Path, seed: int = 0, timesteps: int | None = None, log: 
         report[algo] = {key: summary[key] for key in REPORT_KEYS}
     report["seconds"] = round(time.perf_counter() - started, 1)
     report["demos_from"] = demos_from
-    save_json(out / "report.json", report)
+    atomic_write_json(out / "report.json", report)
     print(f"done in {report['seconds'] / 60:.1f} min; plots in {out / 'plots'}, report {out / 'report.json'}", file=log)
     return report
 

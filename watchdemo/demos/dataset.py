@@ -13,25 +13,30 @@ folder with
   world frame, retargeted path, corrections, replay outcome and (with ground truth) wrist error;
 - ``demos.png``: the demos on the shelf in 3-D.
 
-:func:`load_demos` reads such a folder back.
+Each is written atomically (:mod:`watchdemo.core.files`), the manifest last with the digest of the
+trajectories beside it. :func:`load_demos` reads such a folder back, checks that its files belong
+together, and never decodes the trajectories' jsonpickled ``infos`` (decoding can run code).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
+import hashlib
 import os
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from watchdemo.core.errors import UserError
+from watchdemo.core.errors import UserError, one_line
+from watchdemo.core.files import atomic_path, atomic_write_json, read_json, recover
 from watchdemo.demos import segment
 from watchdemo.record import protocol
 from watchdemo.demos.retarget import EnvTiming, retarget
 
 MANIFEST = "demos.json"
+#: Key of the manifest that holds :func:`trajectories_digest` of the trajectories beside it.
+DIGEST = "trajectories_sha256"
 TRAJECTORIES = "trajectories"
 PLOT = "demos.png"
 FORMAT = "watchdemo-demos-1"
@@ -188,42 +193,95 @@ def build_demos(
     return demo_set
 
 
+def trajectories_digest(trajectories: Sequence[Any]) -> str:
+    """SHA-256 of trajectories' observations and actions: which demos a folder (or a run) holds."""
+    sha = hashlib.sha256()
+    for trajectory in trajectories:
+        sha.update(np.ascontiguousarray(trajectory.obs, dtype=np.float32).tobytes())
+        sha.update(np.ascontiguousarray(trajectory.acts, dtype=np.float32).tobytes())
+    return sha.hexdigest()
+
+
 def save_demos(demo_set: DemoSet, out_dir: str | os.PathLike, plot: bool = True) -> None:
-    """Write a :class:`DemoSet` to ``out_dir``: trajectories, manifest and (optionally) the plot."""
+    """Write a :class:`DemoSet` to ``out_dir``: trajectories, manifest and (optionally) the plot.
+
+    Each is replaced atomically, the trajectories first; the manifest then names their digest, so
+    that a kill between the two (old manifest, new trajectories) is found on loading, not misread.
+    """
     import datasets
     from imitation.data import serialize
 
     out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"cannot write the demos to {out}: {error.strerror or error}") from None
     bars = datasets.is_progress_bar_enabled()
     datasets.disable_progress_bars()  # a bar for writing a handful of episodes is noise
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        serialize.save(out / TRAJECTORIES, demo_set.trajectories)
-        (out / MANIFEST).write_text(json.dumps(demo_set.manifest, indent=1))
-    except OSError as error:
-        raise UserError(f"cannot write the demos to {out}: {error.strerror or error}") from None
+        with atomic_path(out / TRAJECTORIES) as partial:
+            serialize.save(partial, demo_set.trajectories)
     finally:
         if bars:
             datasets.enable_progress_bars()
+    manifest = {**demo_set.manifest, DIGEST: trajectories_digest(demo_set.trajectories)}
+    atomic_write_json(out / MANIFEST, manifest, indent=1)
     if plot:
-        plot_demos(demo_set, out / PLOT)
+        with atomic_path(out / PLOT) as partial:
+            plot_demos(demo_set, partial)
 
 
 def load_demos(out_dir: str | os.PathLike) -> DemoSet:
-    """Read a folder written by :func:`build_demos`."""
-    from imitation.data import serialize
+    """Read a folder written by :func:`build_demos`.
 
+    Raises:
+        UserError: ``out_dir`` is not a demos folder, or its files are garbled, cut short or do not
+            belong together.
+    """
     out = Path(out_dir)
     manifest_path = out / MANIFEST
+    recover(out / TRAJECTORIES)
     if not manifest_path.is_file() or not (out / TRAJECTORIES).is_dir():
         raise UserError(f"{out}: not a demos folder (no {MANIFEST} and {TRAJECTORIES}/); build one with `watchdemo demos build`")
-    manifest = json.loads(manifest_path.read_text())
+    manifest = read_json(manifest_path)
     if manifest.get("format") != FORMAT:
         raise UserError(f"{manifest_path}: unknown format {manifest.get('format')!r}, expected {FORMAT!r}")
-    trajectories = list(serialize.load_with_rewards(out / TRAJECTORIES))
-    if len(trajectories) != len(manifest["demos"]):
-        raise UserError(f"{out}: {len(trajectories)} trajectories but {len(manifest['demos'])} demos in {MANIFEST}")
+    demos = manifest.get("demos")
+    if not isinstance(demos, list) or not all(isinstance(d, dict) and "replay_success" in d for d in demos):
+        raise UserError(f"{manifest_path}: no list of demos in it; build the demos again")
+    try:
+        trajectories = _read_trajectories(out / TRAJECTORIES)
+    except Exception as error:  # a damaged dataset fails in pyarrow's and datasets' many ways
+        raise UserError(f"{out / TRAJECTORIES}: unreadable ({one_line(error)}); build the demos again") from None
+    digest = trajectories_digest(trajectories)
+    if len(trajectories) != len(demos) or manifest.get(DIGEST, digest) != digest:
+        raise UserError(
+            f"{out}: {TRAJECTORIES}/ does not match {MANIFEST} (a build was cut short, or a file was changed); "
+            "build the demos again"
+        )
     return DemoSet(trajectories, manifest)
+
+
+def _read_trajectories(folder: Path) -> list[Any]:
+    """The trajectories in a dataset folder of ``imitation``'s ``serialize.save``, read column by column.
+
+    Not with ``serialize.load``: that decodes each step's ``infos`` with jsonpickle, which runs code
+    a crafted folder asks it to. Ours hold no infos, so that column is never read.
+    """
+    import datasets
+    from imitation.data.types import TrajectoryWithRew
+
+    dataset = datasets.load_from_disk(str(folder)).select_columns(["obs", "acts", "rews", "terminal"])
+    return [
+        TrajectoryWithRew(
+            obs=np.asarray(row["obs"], dtype=np.float32),
+            acts=np.asarray(row["acts"], dtype=np.float32),
+            infos=None,
+            terminal=bool(row["terminal"]),
+            rews=np.asarray(row["rews"], dtype=np.float32),
+        )
+        for row in dataset
+    ]
 
 
 def summary_table(demo_set: DemoSet) -> str:

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import atomic_path
 
 #: Largest image the model's offscreen buffer holds.
 MAX_WIDTH, MAX_HEIGHT = 960, 720
@@ -89,7 +90,8 @@ def _show(args: argparse.Namespace) -> int:
         )
     image = render_frame(env, path=path, camera=args.camera, width=args.width, height=args.height)
     env.close()
-    plt.imsave(args.out, image)
+    with atomic_path(args.out) as partial:
+        plt.imsave(partial, image)
     print(f"wrote {args.out}")
     return 0
 

@@ -18,7 +18,7 @@ from watchdemo.core.errors import UserError
 _CONFIG_OPTIONS = (
     "algo", "timesteps", "seed", "task_weight", "task_axes", "task_clearance", "collision_penalty", "success_bonus",
     "warm_start_epochs", "relabel", "normalize",
-    "bc_epochs", "n_envs", "vec_env", "train_goals",
+    "bc_epochs", "n_envs", "vec_env", "train_goals", "checkpoint_every",
 )
 
 
@@ -74,6 +74,9 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     more.add_argument("--vec-env", choices=("dummy", "subproc"), help="envs in this process or one process each "
                       "(default dummy: faster on a 2-core machine)")
     more.add_argument("--train-goals", help="goal set the training envs draw from (default uniform:1000)")
+    more.add_argument("--checkpoint-every", type=positive_int, metavar="STEPS",
+                      help="env steps between checkpoints, taken between rounds: what a kill can lose and "
+                      "--resume continues from (default 50000)")
     parser.set_defaults(func=_train)
 
 

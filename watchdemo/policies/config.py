@@ -7,8 +7,6 @@ that few-demo GAIL needs is one explicit field, so that a run says exactly what 
 from __future__ import annotations
 
 import dataclasses
-import json
-from pathlib import Path
 from typing import Any
 
 from watchdemo.core.errors import UserError
@@ -124,10 +122,3 @@ class TrainConfig:
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         known = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in data.items() if k in known})
-
-
-def save_json(path: Path, data: dict[str, Any]) -> None:
-    """Write ``data`` as indented JSON (atomically: a crash never leaves half a file)."""
-    temporary = path.with_suffix(path.suffix + ".tmp")
-    temporary.write_text(json.dumps(data, indent=2) + "\n")
-    temporary.replace(path)

@@ -15,7 +15,7 @@ from pathlib import Path
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from watchdemo.core.errors import UserError
+from watchdemo.core.errors import UserError, one_line
 from watchdemo.envs import make_env
 from watchdemo.policies import runs, serialization
 
@@ -40,5 +40,5 @@ def convert_run(run: Path) -> list[Path]:
                 serialization.save_normalizer(folder, VecNormalize.load(str(pickled), venv))
             serialization.save_policy(folder, PPO.load(folder / runs.PICKLED_POLICY, device="cpu").policy)
         except Exception as error:  # a broken old file fails in any of pickle's, zip's and SB3's ways
-            raise UserError(f"cannot convert {folder}: {serialization.one_line(error)}") from None
+            raise UserError(f"cannot convert {folder}: {one_line(error)}") from None
     return folders

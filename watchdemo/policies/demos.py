@@ -16,7 +16,6 @@ errors from learning errors in the experiments.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -42,11 +41,9 @@ class Demonstrations:
     @property
     def digest(self) -> str:
         """SHA-256 of the demos' observations and actions: which demos a run saw."""
-        sha = hashlib.sha256()
-        for trajectory in self.trajectories:
-            sha.update(np.ascontiguousarray(trajectory.obs, dtype=np.float32).tobytes())
-            sha.update(np.ascontiguousarray(trajectory.acts, dtype=np.float32).tobytes())
-        return sha.hexdigest()
+        from watchdemo.demos.dataset import trajectories_digest
+
+        return trajectories_digest(self.trajectories)
 
 
 def to_imitation(episode: Any) -> Any:

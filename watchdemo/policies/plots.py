@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from watchdemo.core.files import atomic_path
 from watchdemo.envs import goals as shelf
 from watchdemo.policies.evaluate import Evaluation
 
@@ -80,7 +81,8 @@ def paths_figure(evaluation: Evaluation, demo_paths: list[np.ndarray], out: Path
     side.legend(loc="upper left", fontsize=8)
     figure.suptitle(f"{evaluation.algo} on {evaluation.goals}{' (perturbed)' if evaluation.perturb else ''}")
     figure.tight_layout()
-    figure.savefig(out, dpi=120)
+    with atomic_path(out) as partial:
+        figure.savefig(partial, dpi=120)
     plt.close(figure)
     return out
 
@@ -109,7 +111,8 @@ def errors_figure(evaluation: Evaluation, out: Path) -> Path:
     shelf_map.set(xlabel="y, across the shelf (m)", ylabel="z, goal height (m)")
     shelf_map.set_title("goals on the shelf (red ring: not placed)")
     figure.tight_layout()
-    figure.savefig(out, dpi=120)
+    with atomic_path(out) as partial:
+        figure.savefig(partial, dpi=120)
     plt.close(figure)
     return out
 

@@ -13,7 +13,11 @@ JSON (the format is :mod:`watchdemo.policies.serialization`'s). A run folder ``R
   ``normalize`` is on;
 * ``discriminator.pt``: the GAIL discriminator's state dict;
 * ``checkpoint/``: the latest checkpoint (the same files and ``progress.json``), for ``--resume``;
+  it is taken between rounds and replaced whole, so a kill leaves the previous one intact;
 * ``tb/``: TensorBoard logs; ``train.json``: how the training went (steps, seconds).
+
+Every file is written atomically (:mod:`watchdemo.core.files`): a kill leaves the old file or the
+new one, never half of one.
 
 Runs from older watchdemo versions hold ``policy.zip`` (SB3's format, which pickles) and
 ``vecnormalize.pkl`` instead; they are refused, with a pointer to ``watchdemo convert RUN``
@@ -22,13 +26,13 @@ Runs from older watchdemo versions hold ``policy.zip`` (SB3's format, which pick
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import read_json, recover
 from watchdemo.policies.config import TrainConfig
 
 CONFIG = "config.json"
@@ -49,21 +53,6 @@ PICKLED_NORMALIZER = "vecnormalize.pkl"
 Controller = Callable[[dict[str, np.ndarray]], np.ndarray]
 
 
-def read_json(path: Path) -> dict[str, Any]:
-    """The JSON object in ``path``.
-
-    Raises:
-        UserError: the file is missing, unreadable or not a JSON object.
-    """
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, ValueError) as error:  # ValueError: bad JSON, or bytes that are not text
-        raise UserError(f"cannot read {path}: {error}") from None
-    if not isinstance(data, dict):
-        raise UserError(f"cannot read {path}: it holds a JSON {type(data).__name__}, not an object")
-    return data
-
-
 def read_run(run: Path) -> dict[str, Any]:
     """The contents of ``run/config.json``: ``config`` (a dict) and ``demos`` (source, count, sha256).
 
@@ -77,6 +66,25 @@ def read_run(run: Path) -> dict[str, Any]:
     if not isinstance(saved.get("config"), dict) or not isinstance(saved.get("demos"), dict):
         raise UserError(f"{path} is not a run's config (no 'config' and 'demos' objects): retrain the run")
     return saved
+
+
+def checkpoint_steps(run: Path) -> int:
+    """The env steps that ``run``'s checkpoint has trained (0 where there is none yet).
+
+    A checkpoint save that a kill cut short is finished first (:func:`watchdemo.core.files.recover`).
+
+    Raises:
+        UserError: ``progress.json`` is unreadable or holds no step count.
+    """
+    folder = Path(run) / CHECKPOINT
+    recover(folder)
+    path = folder / PROGRESS
+    if not path.is_file():
+        return 0
+    steps = read_json(path).get("timesteps")
+    if type(steps) is not int or steps < 0:
+        raise UserError(f"{path} holds no step count: remove {folder} to train {run} again from the start")
+    return steps
 
 
 def run_config(run: Path) -> TrainConfig:

@@ -23,9 +23,9 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from watchdemo.core.errors import UserError
+from watchdemo.core.errors import UserError, one_line
 from watchdemo.policies import runs
-from watchdemo.policies.config import save_json
+from watchdemo.core.files import atomic_path, atomic_write_json
 
 #: The policy classes a policy.json may name (PPO's ``MlpPolicy`` is ``ActorCriticPolicy``).
 POLICY_CLASSES = {cls.__name__: cls for cls in (ActorCriticPolicy,)}
@@ -51,9 +51,15 @@ def save_policy(folder: Path, policy: ActorCriticPolicy) -> None:
             k: _class_name(v) if k in CLASS_ARGUMENTS else v for k, v in arguments.items() if k != "lr_schedule"
         },
     }
-    save_json(folder / runs.POLICY_SPEC, spec)
-    th.save(policy.optimizer.state_dict(), folder / runs.OPTIMIZER)
-    th.save(policy.state_dict(), folder / runs.POLICY)  # last: its presence marks a complete save
+    atomic_write_json(folder / runs.POLICY_SPEC, spec)
+    save_weights(policy.optimizer, folder / runs.OPTIMIZER)
+    save_weights(policy, folder / runs.POLICY)  # last: its presence marks a complete save
+
+
+def save_weights(source: Any, path: Path) -> None:
+    """Write the state dict of ``source`` (a module or an optimiser) to ``path``, atomically."""
+    with atomic_path(path) as partial:
+        th.save(source.state_dict(), partial)
 
 
 def load_policy(folder: Path) -> ActorCriticPolicy:
@@ -99,16 +105,10 @@ def load_weights(target: Any, path: Path) -> None:
         ) from None
 
 
-def one_line(error: BaseException, limit: int = 200) -> str:
-    """``error``'s message on one line and cut to ``limit`` characters (torch's and SB3's run to many lines)."""
-    message = " ".join(str(error).split()) or type(error).__name__
-    return message if len(message) <= limit else message[: limit - 3] + "..."
-
-
 def save_normalizer(folder: Path, normalizer: VecNormalize) -> None:
     """Write the observation statistics of ``normalizer`` (which normalises observations only) into ``folder``."""
     stats = normalizer.obs_rms
-    save_json(folder / runs.NORMALIZER, {
+    atomic_write_json(folder / runs.NORMALIZER, {
         "mean": stats.mean.tolist(), "var": stats.var.tolist(), "count": float(stats.count),
         "clip_obs": float(normalizer.clip_obs), "epsilon": float(normalizer.epsilon),
     })

@@ -37,7 +37,8 @@ from stable_baselines3.common.vec_env import (
 from watchdemo.core.errors import UserError
 from watchdemo.policies import runs, serialization
 from watchdemo.policies.augment import relabel
-from watchdemo.policies.config import TrainConfig, save_json
+from watchdemo.core.files import atomic_path, atomic_write_json
+from watchdemo.policies.config import TrainConfig
 from watchdemo.policies.demos import Demonstrations
 from watchdemo.policies.rewards import OutcomeTerms, TaskTermGAIL, task_reward_fn
 
@@ -105,7 +106,14 @@ def behaviour_clone(model: PPO, demos: list, epochs: int, normalizer: VecNormali
 
 
 class Checkpointer:
-    """Save the model, its normaliser and the discriminator to ``run/checkpoint`` every so many steps."""
+    """Save the model, its normaliser and the discriminator to ``run/checkpoint`` every so many steps.
+
+    Only between rounds (after a PPO update, before the next rollout), so that a checkpoint's step
+    count is a whole number of rounds and its weights have learnt from every one of those steps:
+    ``--resume`` then trains exactly the rounds left and ends where an uninterrupted run would. The
+    folder is replaced whole (:func:`watchdemo.core.files.atomic_path`): a kill while saving leaves
+    the previous checkpoint, never a mix of two.
+    """
 
     def __init__(self, run: Path, every: int, done: int = 0) -> None:
         self.folder = run / runs.CHECKPOINT
@@ -116,20 +124,23 @@ class Checkpointer:
         if not force and model.num_timesteps - self._last < self.every:
             return
         self._last = model.num_timesteps
-        self.folder.mkdir(exist_ok=True)
-        save_artifacts(self.folder, model, normalizer, reward_net)
-        save_json(self.folder / runs.PROGRESS, {"timesteps": int(model.num_timesteps)})
+        with atomic_path(self.folder) as folder:
+            folder.mkdir()
+            save_artifacts(folder, model, normalizer, reward_net)
+            atomic_write_json(folder / runs.PROGRESS, {"timesteps": int(model.num_timesteps)})
 
 
 class CheckpointCallback(BaseCallback):
-    """SB3 callback that hands PPO's progress to a :class:`Checkpointer`."""
+    """SB3 callback that hands PPO's progress to a :class:`Checkpointer` as each rollout starts (between updates)."""
 
     def __init__(self, checkpointer: Checkpointer, normalizer: VecNormalize | None) -> None:
         super().__init__()
         self.checkpointer, self.normalizer = checkpointer, normalizer
 
-    def _on_step(self) -> bool:
+    def _on_rollout_start(self) -> None:
         self.checkpointer.maybe_save(self.model, self.normalizer)
+
+    def _on_step(self) -> bool:
         return True
 
 
@@ -139,7 +150,7 @@ def save_artifacts(folder: Path, model: PPO, normalizer: VecNormalize | None, re
         serialization.save_normalizer(folder, normalizer)
     serialization.save_policy(folder, model.policy)
     if reward_net is not None:
-        th.save(reward_net.state_dict(), folder / runs.DISCRIMINATOR)
+        serialization.save_weights(reward_net, folder / runs.DISCRIMINATOR)
 
 
 def prepare_run(
@@ -162,11 +173,10 @@ def prepare_run(
             raise UserError(f"{out} was trained on other demos ({saved['demos']['source']}); resume with those")
         if config.algo not in ("gail", "ppo"):
             raise UserError(f"--resume applies to gail and ppo runs; {config.algo} runs train in one go")
-        progress = out / runs.CHECKPOINT / runs.PROGRESS
-        done = runs.read_json(progress)["timesteps"] if progress.is_file() else 0
+        done = runs.checkpoint_steps(out)
         if done:
             runs.refuse_pickled(out, out / runs.CHECKPOINT)
-        save_json(out / runs.CONFIG, {**saved, "config": config.to_dict()})
+        atomic_write_json(out / runs.CONFIG, {**saved, "config": config.to_dict()})
         return config, done
     if (out / runs.CONFIG).exists():
         raise UserError(f"{out} is already a training run: pass --resume to continue it, or choose another --out")
@@ -174,7 +184,7 @@ def prepare_run(
         raise UserError(f"--algo {config.algo} learns from demos: give --demos DEMOS")
     out.mkdir(parents=True, exist_ok=True)
     source = {"source": None if demos is None else demos.source, "count": 0 if demos is None else len(demos.trajectories)}
-    save_json(out / runs.CONFIG, {"config": config.to_dict(), "demos": {**source, "sha256": digest}})
+    atomic_write_json(out / runs.CONFIG, {"config": config.to_dict(), "demos": {**source, "sha256": digest}})
     return config, 0
 
 
@@ -197,7 +207,7 @@ def train(
     summary: dict[str, Any] = {"algo": config.algo, "seed": config.seed}
     if config.algo == "scripted":  # the via-point expert: nothing to learn, eval runs it from the config
         summary.update(timesteps=0, seconds=0.0)
-        save_json(out / runs.SUMMARY, summary)
+        atomic_write_json(out / runs.SUMMARY, summary)
         return summary
     th.set_num_threads(1)  # small MLPs: one thread is fastest, and the machine is shared
     rng = np.random.default_rng(config.seed)
@@ -279,5 +289,5 @@ def train(
         seconds=round(seconds, 1),
         steps_per_second=round(trained / seconds, 1) if trained else None,
     )
-    save_json(out / runs.SUMMARY, summary)
+    atomic_write_json(out / runs.SUMMARY, summary)
     return summary

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import atomic_path
 
 #: Episodes shown and frame size of a video.
 VIDEO_GOALS = 4
@@ -42,5 +43,6 @@ def record_video(
     env.close()
     images = [Image.fromarray(frame) for frame in frames]
     duration_ms = int(1000 * env.unwrapped.dt)
-    images[0].save(out, save_all=True, append_images=images[1:], duration=duration_ms, loop=0)
+    with atomic_path(out) as partial:
+        images[0].save(partial, save_all=True, append_images=images[1:], duration=duration_ms, loop=0)
     return Path(out)

@@ -11,6 +11,7 @@ import os
 
 import numpy as np
 
+from watchdemo.core.files import atomic_path
 from watchdemo.pose.dataset import PoseDataset
 from watchdemo.pose.inference import PosePredictor
 
@@ -92,5 +93,6 @@ def plot_error_histogram(wrist_error_m: np.ndarray, elbow_error_m: np.ndarray, p
     ax.set_ylabel("predictions")
     ax.set_title(title or f"pose error on {len(wrist)} held-out predictions")
     ax.legend()
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as partial:
+        fig.savefig(partial, dpi=120)
     plt.close(fig)

@@ -26,6 +26,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from watchdemo.core.files import atomic_path
 from watchdemo.pose.targets import TARGET_SIZES, check_target
 
 FILE_FORMAT = "watchdemo-pose-model-1"
@@ -178,16 +179,15 @@ class PoseModel(nn.Module):
         return self.unstandardize(self.head(features, masks))
 
     def save(self, path: str | os.PathLike, metadata: dict[str, Any] | None = None) -> None:
-        """Write config, weights, statistics and ``metadata`` (plain JSON-able values)."""
-        torch.save(
-            {
-                "format": FILE_FORMAT,
-                "config": dataclasses.asdict(self.config),
-                "state_dict": self.state_dict(),
-                "metadata": dict(metadata or {}),
-            },
-            path,
-        )
+        """Write config, weights, statistics and ``metadata`` (plain JSON-able values), atomically."""
+        payload = {
+            "format": FILE_FORMAT,
+            "config": dataclasses.asdict(self.config),
+            "state_dict": self.state_dict(),
+            "metadata": dict(metadata or {}),
+        }
+        with atomic_path(path) as partial:
+            torch.save(payload, partial)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> tuple[PoseModel, dict[str, Any]]:

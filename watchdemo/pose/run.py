@@ -19,13 +19,13 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import atomic_path
 from watchdemo.pose.calibration import calibrate, require_left_wrist
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
 from watchdemo.pose.scene import arm_scene, body_transform
@@ -92,7 +92,7 @@ def run_pose(
 ) -> RunReport:
     """Estimate the arm pose of every datagram of ``src`` and write the ``/pose`` channels.
 
-    ``dst`` defaults to ``src`` itself (rewritten through a temporary file). Arm lengths default to
+    ``dst`` defaults to ``src`` itself; either way it is replaced atomically (a kill leaves the old file). Arm lengths default to
     the session metadata's, then to :data:`DEFAULT_UPPER_ARM_M` and :data:`DEFAULT_LOWER_ARM_M`.
     """
     src = Path(src)
@@ -118,16 +118,9 @@ def run_pose(
     }
     metadata = {key: value for key, value in session.metadata.items() if key != "complete"}
     metadata["pose"] = pose_metadata
-    handle, temporary = tempfile.mkstemp(suffix=".mcap", dir=dst.parent)
-    os.close(handle)
-    try:
-        with SessionWriter(temporary, metadata) as writer:
-            copy_messages(session.messages, writer, skip_prefix="/pose/")
-            _write_pose(writer, session.placement, times_ns, result, progress)
-        os.replace(temporary, dst)
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
+    with atomic_path(dst) as partial, SessionWriter(partial, metadata) as writer:
+        copy_messages(session.messages, writer, skip_prefix="/pose/")
+        _write_pose(writer, session.placement, times_ns, result, progress)
     return RunReport(
         path=dst,
         datagrams=len(fields),

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import atomic_path
 from watchdemo.core.rotations import matrix_to_sixd, sixd_to_matrix
 from watchdemo.pose.dataset import PoseDataset
 
@@ -169,7 +170,7 @@ def _write_recording(path: Path, data: PoseDataset, rows: slice) -> None:
         ],
         axis=1,
     )
-    with open(path, "w", newline="") as stream:
+    with atomic_path(path) as partial, open(partial, "w", newline="") as stream:
         writer = csv.writer(stream)
         writer.writerow(COLUMNS)
         writer.writerows([f"{v:.9g}" for v in row] for row in table)

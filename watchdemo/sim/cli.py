@@ -119,10 +119,7 @@ def _watch(args: argparse.Namespace) -> int:
         app_version=args.app_version,
     )
     if args.truth is not None:
-        try:
-            session.save_truth(args.truth)
-        except OSError as error:
-            raise UserError(f"cannot write {args.truth}: {error.strerror or error}") from None
+        session.save_truth(args.truth)
     host, port = args.to
     duration = session.send_time_s[-1] / args.speed if len(session.send_time_s) else 0.0
     print(f"streaming {len(session.fields)} datagrams ({duration:.1f} s) to {host}:{port}", file=sys.stderr, flush=True)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from watchdemo.core.files import atomic_path
 from watchdemo.core.placement import DEFAULT_PLACEMENT, Placement
 from watchdemo.core.rotations import matrix_to_quat
 from watchdemo.record.protocol import CAL_QUAT, CLOCK, CONVENTIONS, IMU_INDEX
@@ -87,8 +88,9 @@ class VirtualSession:
                 writer.write_event(start_ns + int(event["t"] * 1e9), event["kind"], event["goal"])
         return Path(path)
 
-    def save_truth(self, path: str | Path) -> None:
-        """Write the ground truth as ``.npz``: truth arrays, world-frame positions, subject, placement.
+    def save_truth(self, path: str | Path) -> Path:
+        """Write the ground truth as ``.npz`` (atomically; ``.npz`` is added to a name without it, as NumPy
+        does) and return the file's path: truth arrays, world-frame positions, subject, placement.
 
         Arrays: everything in :attr:`truth`, plus ``elbow_world``, ``wrist_world``,
         ``shoulder_world``, ``watch_clock`` (hour, minute, second, nano per datagram, as sent),
@@ -101,17 +103,21 @@ class VirtualSession:
             "events": self.events,
             "phases": PHASES,
         }
-        np.savez_compressed(
-            path,
-            **self.truth,
-            elbow_world=self.placement.body_to_world(self.truth["elbow"]),
-            wrist_world=self.placement.body_to_world(self.truth["wrist"]),
-            shoulder_world=self.placement.body_to_world(self.truth["shoulder"]),
-            watch_clock=self.fields[:, CLOCK],
-            send_time_s=self.send_time_s,
-            goals_world=self.goals_world,
-            meta=np.array(json.dumps(meta)),
-        )
+        path = Path(path)
+        path = path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+        with atomic_path(path) as partial:
+            np.savez_compressed(
+                partial,
+                **self.truth,
+                elbow_world=self.placement.body_to_world(self.truth["elbow"]),
+                wrist_world=self.placement.body_to_world(self.truth["wrist"]),
+                shoulder_world=self.placement.body_to_world(self.truth["shoulder"]),
+                watch_clock=self.fields[:, CLOCK],
+                send_time_s=self.send_time_s,
+                goals_world=self.goals_world,
+                meta=np.array(json.dumps(meta)),
+            )
+        return path
 
 
 def subject_to_dict(subject: Subject) -> dict[str, Any]:
