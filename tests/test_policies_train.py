@@ -8,10 +8,15 @@ not how well they place cubes (that is ``experiments/learning_task.py``'s job).
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
 
+from watchdemo.cli import main
 from watchdemo.core.errors import UserError
 from watchdemo.policies import runs
 from watchdemo.policies.config import TrainConfig
@@ -84,3 +89,38 @@ def test_ppo_trains_without_demos_and_scripted_saves_a_config_only_run(tmp_path)
     train(TrainConfig(algo="scripted"), None, tmp_path / "scripted")
     assert runs.run_config(tmp_path / "scripted").algo == "scripted"
     assert not (tmp_path / "scripted" / runs.POLICY).exists()
+
+
+@pytest.mark.parametrize("algo", ["gail", "ppo"])
+def test_a_run_killed_mid_training_resumes_to_where_it_would_have_ended(algo, tmp_path, capsys):
+    """A real ``watchdemo train`` process, SIGKILLed after its first checkpoint; ``--resume`` ends at the
+    steps an uninterrupted run of the same settings ends at, and the run evaluates. Checkpoints are
+    asked for more often than a round: they still come between rounds, with weights that match."""
+    rounds, round_steps = 6, 2 * 120  # --n-envs 2 x the default 120 steps per env
+    options = ["--algo", algo, "--demos", "scripted", "--n-envs", "2", "--timesteps", str(rounds * round_steps),
+               "--checkpoint-every", "100", "--warm-start-epochs", "1"]
+    killed = tmp_path / "killed"
+    process = subprocess.Popen([sys.executable, "-m", "watchdemo.cli", "train", *options, "--out", str(killed)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 180
+    while not (killed / runs.CHECKPOINT / runs.PROGRESS).is_file():
+        assert process.poll() is None and time.monotonic() < deadline, "training ended before its first checkpoint"
+        time.sleep(0.01)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    at_kill = runs.checkpoint_steps(killed)
+    assert 0 < at_kill < rounds * round_steps and at_kill % round_steps == 0  # a whole number of rounds
+    assert not (killed / runs.SUMMARY).exists()
+    checkpointed = load_policy(killed / runs.CHECKPOINT).state_dict()
+
+    assert main(["train", "--resume", "--out", str(killed)]) == 0
+    assert main(["train", *options, "--out", str(tmp_path / "whole")]) == 0
+    capsys.readouterr()
+    for run in (killed, tmp_path / "whole"):
+        assert runs.read_json(run / runs.SUMMARY)["timesteps"] == rounds * round_steps
+        assert runs.checkpoint_steps(run) == rounds * round_steps
+    assert json.loads((killed / runs.SUMMARY).read_text())["steps_per_second"] is not None
+    resumed = load_policy(killed).state_dict()
+    assert any(not np.allclose(checkpointed[k], resumed[k]) for k in resumed)  # it trained on from the checkpoint
+    assert main(["eval", "--policy", str(killed), "--goals", "uniform:2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[-1])["n_goals"] == 2

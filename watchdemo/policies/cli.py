@@ -40,7 +40,9 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
             "JSON, no pickle, so loading it runs no code (policy.pt: the SB3 policy's state dict; "
             "policy.json: how to rebuild it; normalizer.json: the observation statistics), config.json "
             "(every setting and the demos' hash), checkpoints and TensorBoard logs (tensorboard --logdir "
-            "RUN/tb). Unset options take the defaults of watchdemo.policies.config.TrainConfig."
+            "RUN/tb). Every file is written atomically, and checkpoints are taken between rounds: a run that was "
+            "killed (even with SIGKILL) continues with --resume from its last checkpoint and ends where it would "
+            "have. Unset options take the defaults of watchdemo.policies.config.TrainConfig."
         ),
     )
     parser.add_argument("--demos", help="demos folder from 'watchdemo demos build', or a built-in set: "
