@@ -22,6 +22,7 @@ from watchdemo.cli import main
 from watchdemo.core.errors import UserError
 from watchdemo.core.placement import Placement
 from watchdemo.record import protocol
+from watchdemo.record.pairing import parse_allow
 from watchdemo.record.recorder import Recorder, RecorderStatus, StatusPrinter
 from watchdemo.record.session_io import read_session
 
@@ -41,18 +42,29 @@ def sample_rows(n: int, seed: int = 0) -> np.ndarray:
     return rows
 
 
+def udp_sender(host: str = "127.0.0.1") -> socket.socket:
+    """A UDP socket bound to ``host`` (any free port): a sender with a source address of its own."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((host, 0))
+    return sock
+
+
 class RecorderThread:
-    """A :class:`Recorder` on a free loopback port, running in a thread until stopped."""
+    """A :class:`Recorder` on a free loopback port, running in a thread until stopped; its status lines kept."""
 
-    def __init__(self, out: Path, audio: bool = False, **metadata):
-        self.recorder = Recorder(out, metadata, host="127.0.0.1", port=0, audio_port=0 if audio else None)
+    def __init__(self, out: Path, audio: bool = False, allow=(), **metadata):
+        self.recorder = Recorder(
+            out, metadata, host="127.0.0.1", port=0, audio_port=0 if audio else None, allow=allow, flush_interval_s=0.05
+        )
         self.stop_event = threading.Event()
-        self.thread = threading.Thread(target=self.recorder.run, kwargs={"stop": self.stop_event})
+        self.lines: list[str] = []
+        run = {"stop": self.stop_event, "on_status": lambda status: self.lines.append(status.line())}
+        self.thread = threading.Thread(target=self.recorder.run, kwargs=run)
         self.thread.start()
-        self.sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sender = udp_sender()
 
-    def send(self, datagram: bytes, audio: bool = False) -> None:
-        self.sender.sendto(datagram, self.recorder.audio_address if audio else self.recorder.imu_address)
+    def send(self, datagram: bytes, audio: bool = False, sender: socket.socket | None = None) -> None:
+        (sender or self.sender).sendto(datagram, self.recorder.audio_address if audio else self.recorder.imu_address)
 
     def stop(self):
         time.sleep(0.2)  # let the last datagrams arrive
@@ -111,9 +123,68 @@ def test_every_malformed_kind_is_rejected_counted_and_kept_out(tmp_path):
     data = rec.stop()
     np.testing.assert_array_equal(data.fields, rows)
     expected = {reason: len(items) for reason, items in malformed.items()}
-    assert data.metadata["rejected"] == {**expected, "audio_size": 1}
+    assert data.metadata["rejected"] == {**expected, "audio_size": 1, "foreign_source": 0}
     assert data.metadata["accepted"] == len(rows)
     assert "/watch/audio_raw" not in data.channels
+
+
+def test_the_first_valid_sender_is_paired_and_other_senders_are_rejected_and_counted(tmp_path):
+    rows = sample_rows(300, seed=5)
+    valid = [protocol.encode_imu(row) for row in rows]
+    rec = RecorderThread(tmp_path / "s.mcap")
+    other_host, other_port = udp_sender("127.0.0.2"), udp_sender("127.0.0.1")  # another machine; another program here
+    rec.send(b"garbage", sender=other_host)  # garbage pairs nothing: it is counted as what it is
+    for i, datagram in enumerate(valid):
+        rec.send(datagram)
+        if i >= 1:  # once the watch is paired, both intruders send datagrams that would pass as the watch's
+            rec.send(valid[-i], sender=other_host)
+            rec.send(valid[i - 1], sender=other_port)
+    time.sleep(0.3)  # a status line or more with the intruders in it
+    rec.send(b"late garbage", sender=other_port)
+    watch = "127.0.0.1:%d" % rec.sender.getsockname()[1]
+    data = rec.stop()
+    np.testing.assert_array_equal(data.fields, rows)  # every datagram of the paired sender, and no other
+    assert data.metadata["paired"] == {"imu": watch}
+    assert data.metadata["rejected"]["foreign_source"] == 2 * (len(valid) - 1) + 1
+    assert data.metadata["rejected"]["size"] == 1 and data.metadata["accepted"] == len(valid)
+    shown = [line for line in rec.lines if f"foreign_source {2 * (len(valid) - 1)}" in line]
+    assert shown and f"from {watch}" in shown[0]
+    for sock in (other_host, other_port):
+        sock.close()
+
+
+def test_allow_takes_only_the_senders_named_from_the_first_datagram(tmp_path):
+    rows = sample_rows(40, seed=6)
+    watch, same_host_other_port, elsewhere = udp_sender("127.0.0.2"), udp_sender("127.0.0.2"), udp_sender("127.0.0.1")
+    allow = parse_allow("127.0.0.3,127.0.0.2:%d" % watch.getsockname()[1])
+    rec = RecorderThread(tmp_path / "s.mcap", allow=allow)
+    for row in rows:
+        datagram = protocol.encode_imu(row)
+        rec.send(datagram, sender=elsewhere)  # sent first, still refused
+        rec.send(datagram, sender=same_host_other_port)
+        rec.send(datagram, sender=watch)
+    data = rec.stop()
+    np.testing.assert_array_equal(data.fields, rows)
+    assert data.metadata["rejected"]["foreign_source"] == 2 * len(rows)
+    assert data.metadata["allow"] == ["127.0.0.3", "127.0.0.2:%d" % watch.getsockname()[1]]
+    assert data.metadata["paired"] == {"imu": "127.0.0.2:%d" % watch.getsockname()[1]}
+    for sock in (watch, same_host_other_port, elsewhere):
+        sock.close()
+
+
+def test_audio_pairs_its_own_port_on_the_watch_host(tmp_path):
+    tone = protocol.encode_audio(np.arange(1024, dtype=np.int16))
+    rec = RecorderThread(tmp_path / "s.mcap", audio=True)
+    app_audio, other_host = udp_sender("127.0.0.1"), udp_sender("127.0.0.2")
+    rec.send(protocol.encode_imu(sample_rows(1)[0]))  # the IMU stream pairs the host
+    time.sleep(0.05)
+    for sender in (other_host, app_audio, rec.sender, app_audio):  # another host; the app's audio socket; its IMU one
+        rec.send(tone, audio=True, sender=sender)
+    data = rec.stop()
+    assert data.metadata["audio_datagrams"] == 2 and data.metadata["rejected"]["foreign_source"] == 2
+    assert data.metadata["paired"]["audio"] == "127.0.0.1:%d" % app_audio.getsockname()[1]
+    for sock in (app_audio, other_host):
+        sock.close()
 
 
 def test_clock_going_backwards_is_flagged_not_dropped(tmp_path):
@@ -195,6 +266,27 @@ def test_sigterm_finalises_the_file(tmp_path, free_udp_port):
     np.testing.assert_array_equal(data.fields, rows)
 
 
+def test_record_allow_keeps_the_watch_and_rejects_the_rest(tmp_path, free_udp_port, capsys):
+    rows = sample_rows(30, seed=7)
+    watch, intruder = udp_sender("127.0.0.2"), udp_sender("127.0.0.1")
+    source = "127.0.0.2:%d" % watch.getsockname()[1]
+    process = start_cli_recorder(tmp_path / "s.mcap", free_udp_port, "--allow", source)
+    for row in rows:
+        for sender in (intruder, watch):
+            sender.sendto(protocol.encode_imu(row), ("127.0.0.1", free_udp_port))
+    time.sleep(0.3)
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=10) == 0
+    assert f"accepted 30  rejected 30 (foreign_source 30)" in process.stderr.read()
+    data = read_session(tmp_path / "s.mcap")
+    np.testing.assert_array_equal(data.fields, rows)
+    assert data.metadata["paired"] == {"imu": source} and data.metadata["allow"] == [source]
+    assert main(["inspect", str(tmp_path / "s.mcap")]) == 0
+    assert f"paired       imu {source}" in capsys.readouterr().out
+    watch.close()
+    intruder.close()
+
+
 def test_duration_stops_the_recorder(tmp_path, free_udp_port):
     start = time.monotonic()
     assert main(["record", "--out", str(tmp_path / "s.mcap"), "--port", str(free_udp_port), "--duration", "0.5", "--quiet"]) == 0
@@ -239,7 +331,8 @@ def test_recorder_api_refuses_unwritable_path_and_frees_the_port(tmp_path, free_
 
 @pytest.mark.parametrize(
     "args",
-    [["--port", "http"], ["--port", "70000"], ["--duration", "-1"], ["--shoulder", "1,2"], ["--upper-arm", "3"]],
+    [["--port", "http"], ["--port", "70000"], ["--duration", "-1"], ["--shoulder", "1,2"], ["--upper-arm", "3"],
+     ["--allow", "127.0.0.1:70000"], ["--allow", "127.0.0.1,"], ["--allow", ":46000"]],
 )
 def test_bad_options_exit_non_zero_without_traceback(tmp_path, capsys, args):
     with pytest.raises(SystemExit) as exit_info:

@@ -44,15 +44,21 @@ def _register_record(subparsers: argparse._SubParsersAction) -> None:
         help="record the watch's UDP stream to an MCAP session file",
         description=(
             "Listen for the watch app's datagrams (IMU on UDP 46000, audio on 65001 with --audio) and write "
-            "them to an MCAP file: raw and decoded IMU, audio, counters and the session metadata. Bad datagrams "
-            "are rejected and counted by reason. Stop with Ctrl-C or SIGTERM; the file is flushed every half "
-            "second, so even a killed recorder loses at most about a second."
+            "them to an MCAP file: raw and decoded IMU, audio, counters and the session metadata. Datagrams come "
+            "from one watch: the first sender of a valid datagram (address and port) is paired, or those given "
+            "with --allow; others are rejected as foreign_source. Bad datagrams are rejected and counted by "
+            "reason. Stop with Ctrl-C or SIGTERM; the file is flushed every half second, so even a killed recorder "
+            "loses at most about a second, and a full disk stops it in one line with what it had flushed."
         ),
     )
     parser.add_argument("--out", required=True, type=Path, metavar="S.mcap", help="session file to write")
     parser.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     parser.add_argument("--host", default="0.0.0.0", help="address to listen on (default: %(default)s, all)")
     parser.add_argument("--port", type=port_number, default=IMU_PORT, help="IMU port (default: %(default)s)")
+    parser.add_argument("--allow", type=allowed_sources, default=(), metavar="ADDR[,ADDR]",
+                        help="take datagrams only from these senders: HOST (any port) or HOST:PORT, e.g. the watch's "
+                             "192.168.1.23:46000 (default: pair with the first sender of a valid datagram, address and "
+                             "port, and reject the others as foreign_source)")
     parser.add_argument("--audio", action="store_true", help=f"also record the microphone stream on port {AUDIO_PORT}")
     parser.add_argument("--audio-port", type=port_number, default=None, metavar="PORT",
                         help=f"record audio on this port (implies --audio; default {AUDIO_PORT})")
@@ -77,6 +83,16 @@ def _register_record(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=_record)
 
 
+def allowed_sources(text: str):
+    """argparse type of ``--allow``: see :func:`watchdemo.record.pairing.parse_allow`."""
+    from watchdemo.record.pairing import parse_allow
+
+    try:
+        return parse_allow(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _record(args: argparse.Namespace) -> int:
     from watchdemo.record.recorder import Recorder, StatusPrinter
 
@@ -94,20 +110,21 @@ def _record(args: argparse.Namespace) -> int:
         "app_version": args.app_version,
         "placement": placement_from_args(args).to_dict(),
     }
-    recorder = Recorder(out, metadata, host=args.host, port=args.port, audio_port=audio_port)
+    recorder = Recorder(out, metadata, host=args.host, port=args.port, audio_port=audio_port, allow=args.allow)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     host, port = recorder.imu_address
     audio = f", audio on port {recorder.audio_address[1]}" if recorder.audio_address else ""
-    print(f"recording to {out}: listening on {host}:{port}{audio}; Ctrl-C to stop", file=sys.stderr, flush=True)
+    senders = "from " + ", ".join(map(str, args.allow)) if args.allow else "pairing with the first sender"
+    print(f"recording to {out}: listening on {host}:{port}{audio}, {senders}; Ctrl-C to stop", file=sys.stderr, flush=True)
     printer = None if args.quiet else StatusPrinter()
     try:
         status = recorder.run(args.duration, stop, printer)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    if printer is not None:
-        printer.finish()
+        if printer is not None:
+            printer.finish()
     print(f"wrote {out}: {status.line().strip()}", file=sys.stderr)
     return 0
 

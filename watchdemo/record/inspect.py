@@ -34,6 +34,7 @@ def summarize(data: SessionData) -> dict[str, Any]:
         "mean_rate_hz": (len(times_s) - 1) / duration_s if duration_s > 0 else 0.0,
         "gaps": [{"at_s": float(times_s[i]), "length_s": float(intervals[i])} for i in gap_at],
         "rejected": metadata.get("rejected", {}),
+        "paired": metadata.get("paired", {}),
         "clock_backwards": metadata.get("clock_backwards", 0),
         "calibration": _calibration(data.fields),
         "placement": data.placement.to_dict(),
@@ -104,6 +105,8 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"  rejected     {total_rejected}" + (f" ({reasons})" if reasons else ""),
         f"  clock back   {summary['clock_backwards']}",
     ]
+    if summary["paired"]:
+        lines.append("  paired       " + ", ".join(f"{stream} {source}" for stream, source in summary["paired"].items()))
     calibration = summary["calibration"]
     if calibration["calibrated"]:
         quaternion = ", ".join(f"{v:.4f}" for v in calibration["quaternion_wxyz"])

@@ -1,10 +1,14 @@
 """Receive the watch's UDP streams and write them to a session MCAP file, with a live status.
 
-One thread, one ``selectors`` loop over the IMU socket (and the audio socket when asked). Every
-datagram is validated (:func:`watchdemo.record.protocol.validate_imu`): good ones are written
+One thread, one ``selectors`` loop over the IMU socket (and the audio socket when asked). A
+datagram from a sender other than the paired watch is rejected unread (:mod:`watchdemo.record.pairing`);
+every other one is validated (:func:`watchdemo.record.protocol.validate_imu`): good ones are written
 verbatim to ``/watch/imu_raw`` and decoded to ``/watch/imu``; bad ones are counted by reason and
 never written. Every ``flush_interval_s`` the counters go to ``/watch/status`` and the file is
 flushed, which bounds what a SIGKILL can lose (see :mod:`watchdemo.record.session_io`).
+
+A file that can no longer be written (the disk is full) stops the recorder with a
+:class:`UserError`: the file is closed as it stands and keeps what was flushed, as after a kill.
 """
 
 from __future__ import annotations
@@ -19,12 +23,13 @@ import socket
 import sys
 import threading
 import time
-from typing import Any, Callable, Mapping, TextIO
+from typing import Any, Callable, Iterator, Mapping, Sequence, TextIO
 
 from watchdemo import __version__
 from watchdemo.core.errors import UserError
 from watchdemo.record import protocol
 from watchdemo.record import session_io as sio
+from watchdemo.record.pairing import REJECT_FOREIGN_SOURCE, Allowed, Pairing, Source
 
 #: Socket receive buffer asked of the kernel, so bursts survive a flush (the kernel may cap it).
 RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
@@ -39,10 +44,12 @@ class RecorderStatus:
         elapsed_s: seconds since the recorder started.
         rate_hz: accepted IMU datagrams per second over the last two seconds.
         accepted: IMU datagrams written.
-        rejected: rejected datagrams by reason (see ``protocol.IMU_REJECT_REASONS``, ``audio_size``).
+        rejected: rejected datagrams by reason (see ``protocol.IMU_REJECT_REASONS``, ``audio_size``,
+            ``foreign_source``).
         clock_backwards: accepted samples whose watch clock was earlier than the previous one's.
         audio_datagrams: audio datagrams written.
         calibrated: whether the latest sample carried a calibration.
+        paired: the ``HOST:PORT`` each stream (``imu``, ``audio``) is paired with, once it is.
     """
 
     elapsed_s: float
@@ -52,6 +59,7 @@ class RecorderStatus:
     clock_backwards: int
     audio_datagrams: int
     calibrated: bool
+    paired: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def counters(self) -> dict[str, Any]:
         """The counters as stored in ``/watch/status`` and the session metadata."""
@@ -61,6 +69,7 @@ class RecorderStatus:
             "clock_backwards": self.clock_backwards,
             "audio_datagrams": self.audio_datagrams,
             "calibrated": self.calibrated,
+            "paired": dict(self.paired),
         }
 
     def line(self) -> str:
@@ -69,7 +78,7 @@ class RecorderStatus:
         reasons = ", ".join(f"{k} {v}" for k, v in self.rejected.items() if v)
         parts = [
             f"{self.elapsed_s:7.1f} s",
-            f"{self.rate_hz:5.1f} Hz",
+            f"{self.rate_hz:5.1f} Hz" + (f" from {self.paired['imu']}" if "imu" in self.paired else ""),
             f"accepted {self.accepted}",
             f"rejected {rejected}" + (f" ({reasons})" if reasons else ""),
             "calibrated" if self.calibrated else "not calibrated",
@@ -94,6 +103,8 @@ class Recorder:
         port: IMU port (0 picks a free one; see :attr:`imu_address`).
         audio_port: audio port, or ``None`` to not listen for audio.
         flush_interval_s: how often counters are written and the file flushed.
+        allow: the only sources to take datagrams from; empty (the default): pair with the first
+            source that sends a valid datagram (see :mod:`watchdemo.record.pairing`).
     """
 
     def __init__(
@@ -105,6 +116,7 @@ class Recorder:
         port: int = protocol.IMU_PORT,
         audio_port: int | None = None,
         flush_interval_s: float = 0.5,
+        allow: Sequence[Allowed] = (),
     ):
         self._selector = selectors.DefaultSelector()
         self._imu_socket = _bind_udp(host, port, "IMU")
@@ -128,6 +140,7 @@ class Recorder:
             "started_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "imu_port": self.imu_address[1],
             "audio_port": None if self.audio_address is None else self.audio_address[1],
+            "allow": [str(allowed) for allowed in allow] or None,
         }
         try:
             self._writer = sio.SessionWriter(out, {**(metadata or {}), **started})
@@ -135,9 +148,12 @@ class Recorder:
             self._close_sockets()
             raise UserError(f"cannot write {out}: {error.strerror or error}") from None
         self._closed = False
+        self._pairing = Pairing(allow)
         self._start = time.monotonic()
         self._accepted = 0
-        self._rejected = dict.fromkeys((*protocol.IMU_REJECT_REASONS, protocol.REJECT_AUDIO_SIZE), 0)
+        self._rejected = dict.fromkeys(
+            (*protocol.IMU_REJECT_REASONS, protocol.REJECT_AUDIO_SIZE, REJECT_FOREIGN_SOURCE), 0
+        )
         self._clock_backwards = 0
         self._audio_datagrams = 0
         self._calibrated = False
@@ -162,6 +178,7 @@ class Recorder:
             clock_backwards=self._clock_backwards,
             audio_datagrams=self._audio_datagrams,
             calibrated=self._calibrated,
+            paired=self._pairing.paired(),
         )
 
     def run(
@@ -174,6 +191,10 @@ class Recorder:
 
         ``on_status`` is called with a fresh :class:`RecorderStatus` at every flush. Returns the
         final status.
+
+        Raises:
+            UserError: the session file could not be written (disk full): recording stopped, and
+                the file keeps what was flushed before.
         """
         deadline = None if duration_s is None else self._start + duration_s
         next_flush = time.monotonic() + self.flush_interval_s
@@ -190,24 +211,45 @@ class Recorder:
                     status = self._checkpoint()
                     if on_status is not None:
                         on_status(status)
+        except OSError as error:  # the loop's only writes are the session file's
+            raise self._write_failed(error) from None
         finally:
             status = self.close()
         return status
 
     def close(self) -> RecorderStatus:
-        """Write the final counters and metadata, close the file and the sockets. Idempotent."""
+        """Write the final counters and metadata, close the file and the sockets. Idempotent.
+
+        Raises:
+            UserError: the final records could not be written (disk full); the file keeps what was
+                flushed before.
+        """
         status = self.status()
         if not self._closed:
             self._closed = True
-            self._write_status(status)
-            ended = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
-            self._writer.update_metadata({**status.counters(), "ended_utc": ended})
-            self._writer.close()
-            self._close_sockets()
+            try:
+                self._write_status(status)
+                ended = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+                self._writer.update_metadata({**status.counters(), "ended_utc": ended})
+                self._writer.close()
+            except OSError as error:
+                raise self._write_failed(error) from None
+            finally:
+                self._close_sockets()
         return status
 
+    def _write_failed(self, error: OSError) -> UserError:
+        """Close the file as it stands (no more writes: what was flushed stays readable) and say so in one line."""
+        self._closed = True
+        self._writer.abandon()
+        self._close_sockets()
+        return UserError(
+            f"stopped recording after {self._accepted} datagrams: cannot write {self.path}: {error.strerror or error}; "
+            f"it keeps what was written up to the last flush ('watchdemo inspect {self.path}' reads it)"
+        )
+
     def _close_sockets(self) -> None:
-        self._selector.close()
+        self._selector.close()  # idempotent, as closing a socket is
         for sock in (self._imu_socket, self._audio_socket):
             if sock is not None:
                 sock.close()
@@ -228,12 +270,16 @@ class Recorder:
         self._writer.write_json(sio.TOPIC_STATUS, sio.STATUS_SCHEMA_NAME, sio.STATUS_SCHEMA, time.time_ns(), counters)
 
     def _on_imu(self, sock: socket.socket) -> None:
-        for datagram in _drain(sock):
+        for datagram, source in _drain(sock):
             receive_ns = time.time_ns()
+            if not self._pairing.admits("imu", source):
+                self._rejected[REJECT_FOREIGN_SOURCE] += 1
+                continue
             sample, reason = protocol.validate_imu(datagram)
             if reason is not None:
                 self._rejected[reason] += 1
                 continue
+            self._pairing.pair("imu", source)
             self._writer.write_imu(receive_ns, datagram, sample)
             self._accepted += 1
             clock_s = protocol.watch_clock_s(sample)
@@ -243,11 +289,15 @@ class Recorder:
             self._calibrated = protocol.is_calibrated(sample)
 
     def _on_audio(self, sock: socket.socket) -> None:
-        for datagram in _drain(sock):
+        for datagram, source in _drain(sock):
             receive_ns = time.time_ns()
+            if not self._pairing.admits("audio", source):
+                self._rejected[REJECT_FOREIGN_SOURCE] += 1
+                continue
             if len(datagram) != protocol.AUDIO_DATAGRAM_SIZE:
                 self._rejected[protocol.REJECT_AUDIO_SIZE] += 1
                 continue
+            self._pairing.pair("audio", source)
             self._writer.write_raw(sio.TOPIC_AUDIO_RAW, receive_ns, datagram, sio.AUDIO_RAW_ENCODING)
             self._audio_datagrams += 1
 
@@ -299,11 +349,11 @@ def _bind_udp(host: str, port: int, what: str) -> socket.socket:
     return sock
 
 
-def _drain(sock: socket.socket):
-    """Every datagram waiting on a non-blocking socket."""
+def _drain(sock: socket.socket) -> Iterator[tuple[bytes, Source]]:
+    """Every datagram waiting on a non-blocking socket, with its sender."""
     while True:
         try:
-            yield sock.recv(_MAX_DATAGRAM)
+            yield sock.recvfrom(_MAX_DATAGRAM)
         except (BlockingIOError, InterruptedError):
             return
 

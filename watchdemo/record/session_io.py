@@ -114,6 +114,8 @@ STATUS_SCHEMA: dict[str, Any] = {
         "clock_backwards": {"type": "integer"},
         "audio_datagrams": {"type": "integer"},
         "calibrated": {"type": "boolean"},
+        "paired": {"type": "object", "additionalProperties": {"type": "string"},
+                   "description": "HOST:PORT each stream (imu, audio) was paired with"},
     },
 }
 
@@ -235,6 +237,17 @@ class SessionWriter:
         self._writer.add_metadata(SESSION_METADATA, encode_metadata(self._metadata))
         self._writer.finish()
         self._file.close()
+
+    def abandon(self) -> None:
+        """Close the file as it stands, without the final metadata and summary: for when writing
+        failed (a full disk). What was flushed before stays readable, as after a kill. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:  # the buffered tail cannot be written either; the descriptor is closed all the same
+            pass
 
     def __enter__(self) -> SessionWriter:
         return self
