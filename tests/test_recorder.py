@@ -287,6 +287,30 @@ def test_record_allow_keeps_the_watch_and_rejects_the_rest(tmp_path, free_udp_po
     intruder.close()
 
 
+def test_a_full_disk_stops_the_recorder_in_one_line_with_what_it_flushed(small_disk, free_udp_port):
+    # A real 200 KB tmpfs (see the small_disk fixture): random samples fill it in a second or two.
+    rows = sample_rows(20_000, seed=8)
+    out = small_disk / "s.mcap"
+    process = start_cli_recorder(out, free_udp_port)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        for i, row in enumerate(rows):
+            if i % 50 == 0:
+                if process.poll() is not None:
+                    break
+                time.sleep(0.02)
+            sock.sendto(protocol.encode_imu(row), ("127.0.0.1", free_udp_port))
+    assert process.wait(timeout=10) == 2
+    lines = process.stderr.read().splitlines()
+    assert len(lines) == 1 and "Traceback" not in lines[0], lines  # after the "recording to ..." line
+    assert lines[0].startswith("watchdemo record: error: stopped recording after ")
+    assert f"cannot write {out}: No space left on device" in lines[0]
+    data = read_session(out)
+    kept = len(data.fields)
+    assert 0 < kept < i and not data.complete
+    np.testing.assert_array_equal(data.fields, rows[:kept])  # what was flushed, intact
+    assert main(["inspect", str(out)]) == 0
+
+
 def test_duration_stops_the_recorder(tmp_path, free_udp_port):
     start = time.monotonic()
     assert main(["record", "--out", str(tmp_path / "s.mcap"), "--port", str(free_udp_port), "--duration", "0.5", "--quiet"]) == 0
