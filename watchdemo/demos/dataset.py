@@ -23,6 +23,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -141,6 +143,7 @@ def build_demos(
     truth_list = list(truth_paths) if truth_paths is not None else [None] * len(session_paths)
     if len(truth_list) != len(session_paths):
         raise UserError(f"got {len(truth_list)} truth files for {len(session_paths)} sessions: give one per session")
+    truths = [None if path is None else _Truth.load(path) for path in truth_list]  # a bad one fails before the work
     predictor = predictor or PosePredictor.load()
     mc_samples = OFFLINE_MC_SAMPLES if mc_samples is None else mc_samples
     env_kwargs = {"goals": "demo", **(env_kwargs or {})}
@@ -151,9 +154,8 @@ def build_demos(
     records: list[dict[str, Any]] = []
     notes: list[str] = []
     sessions: list[dict[str, Any]] = []
-    for path, truth_path in zip(session_paths, truth_list):
+    for path, truth_path, truth in zip(session_paths, truth_list, truths):
         found = _session_demos(Path(path), predictor, mc_samples, arm_lengths_m, timing, START_POSITION)
-        truth = _Truth.load(truth_path) if truth_path is not None else None
         notes += [f"{Path(path).name}: {note}" for note in found.notes]
         sessions.append({"path": str(path), "truth": None if truth_path is None else str(truth_path), **found.info})
         for demo in tqdm(found.demos, desc=f"replaying {Path(path).name}", disable=not progress, leave=False):
@@ -475,8 +477,8 @@ class _Truth:
                 clock = np.zeros((len(data["watch_clock"]), protocol.IMU_INDEX["nano"] + 1))
                 clock[:, 1:5] = data["watch_clock"]
                 return cls(protocol.watch_time_s(clock.astype(np.float32)), np.asarray(data["wrist_world"]))
-        except (OSError, KeyError, ValueError) as error:
-            raise UserError(f"{path}: not a virtual-watch truth file ({error})") from None
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as error:  # missing, garbled, cut
+            raise UserError(f"{path}: not a virtual-watch truth file ({one_line(error)})") from None
 
     def compare(self, clock_s: np.ndarray, demo_wrist: np.ndarray, pose_wrist: np.ndarray) -> dict[str, Any]:
         """The true wrist path at the same datagrams and its mean distance (cm) to the demo's wrist

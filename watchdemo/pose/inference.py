@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from watchdemo.core.errors import UserError
+from watchdemo.core.errors import UserError, one_line
 from watchdemo.pose.calibration import Calibration, calibrate, calibration_from_fields
 from watchdemo.pose.features import WATCH_FEATURES, session_features, window_indices
 from watchdemo.pose.models import PoseModel
@@ -100,8 +100,8 @@ class PosePredictor:
             raise UserError(f"{path}: no such model file (train one with `watchdemo pose train`)")
         try:
             model, metadata = PoseModel.load(path)
-        except (ValueError, RuntimeError, KeyError, TypeError) as error:
-            raise UserError(f"{path}: not a usable pose model ({error})") from None
+        except Exception as error:  # a garbled or cut file fails in any of torch's many ways (never running code)
+            raise UserError(f"{path}: not a usable pose model ({one_line(error)})") from None
         return cls(model, metadata)
 
     @property

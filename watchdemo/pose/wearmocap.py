@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from watchdemo.core.errors import UserError
+from watchdemo.core.errors import UserError, one_line
 from watchdemo.core.files import atomic_path
 from watchdemo.core.rotations import matrix_to_sixd, sixd_to_matrix
 from watchdemo.pose.dataset import PoseDataset
@@ -73,12 +73,19 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
             rows = [row for row in reader if row]
     except OSError as error:
         raise UserError(f"cannot read {path}: {error.strerror or error}") from None
+    except (UnicodeDecodeError, csv.Error) as error:  # bytes that are not text, a NUL, a broken quote
+        raise UserError(f"{path}: not a CSV text file ({one_line(error)})") from None
     if header is None:
         raise UserError(f"{path}: empty file, expected the seed authors' CSV columns")
     header = [name.strip() for name in header]
     missing = [name for name in COLUMNS if name not in header]
     if missing:
         raise UserError(f"{path}: not in the seed authors' format, missing columns {', '.join(missing[:6])}")
+    for number, row in enumerate(rows, 1):
+        if len(row) != len(header):
+            raise UserError(
+                f"{path}: data row {number} has {len(row)} values, the header {len(header)}: the file is cut short or garbled"
+            )
     try:
         table = np.array(rows, dtype=np.float64)
     except ValueError:
