@@ -435,3 +435,26 @@ def test_quiet_recorder_prints_only_its_first_and_last_line(tmp_path, free_udp_p
     assert result.returncode == 0
     lines = result.stderr.splitlines()
     assert len(lines) == 2 and "listening on" in lines[0] and lines[1].startswith("wrote ")
+
+
+def load_experiment(name: str):
+    """A script of ``experiments/`` as a module, to run a short version of it here."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "experiments" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_short_fuzz_keeps_every_valid_datagram_writes_no_invalid_one_and_counts_add_up(tmp_path):
+    # experiments/fuzz_recorder.py at a few thousand datagrams (the experiment sends 10^6 + 10^5 per stream).
+    fuzz = load_experiment("fuzz_recorder")
+    result = fuzz.run_fuzz(tmp_path, batches=3, valid_per_batch=50, scale=0.5, bursts=1, burst_size=3000)
+    assert result["checks"] == {name: True for name in result["checks"]}, result["checks"]
+    imu, audio = result["streams"]["imu"], result["streams"]["audio"]
+    assert imu["sent_mutated"] + audio["sent_mutated"] > 5000
+    assert imu["by_kind"]["nonfinite"] == {"nonfinite": 3 * 75} and imu["by_kind"]["foreign"] == {"foreign_source": 3 * 40}
+    assert imu["by_kind"]["bitflip"]["kept"] > 0 and audio["by_kind"]["bitflip"] == {"kept": 3 * 30}  # still valid: kept
+    assert imu["kept"] == imu["valid_by_oracle"] > imu["sent_valid"]
