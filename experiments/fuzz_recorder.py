@@ -229,6 +229,23 @@ class Ledger:
     burst_sent: int = 0
     burst_drops: int = 0
 
+    def book(self, kind: str, outcome: str | None, datagram: bytes) -> None:
+        """One datagram sent, of mutation ``kind``, to be rejected for ``outcome`` (``None``: kept)."""
+        self.sent += 1
+        self.outcomes[outcome] += 1
+        self.kinds[kind][outcome or "kept"] += 1
+        if outcome is None:
+            self.kept.update(datagram)
+
+    def book_burst(self, reason: str, count: int, dropped: int) -> None:
+        """A burst of ``count`` datagrams rejected for ``reason``, ``dropped`` of them by the kernel."""
+        self.sent += count
+        self.burst_sent += count
+        self.burst_drops += dropped
+        self.outcomes[reason] += count - dropped
+        self.kinds["burst"][reason] += count - dropped
+        self.kinds["burst"]["kernel_dropped"] += dropped
+
 
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -242,7 +259,9 @@ def bound(host: str) -> socket.socket:
     return sock
 
 
-def batch(rng: np.random.Generator, number: int, valid_per_batch: int, kinds: dict[str, dict[str, int]]) -> Iterator[tuple[str, str, bytes]]:
+def batch(
+    rng: np.random.Generator, number: int, valid_per_batch: int, kinds: dict[str, dict[str, int]]
+) -> Iterator[tuple[str, str, bytes]]:
     """One batch, shuffled: ``(stream, kind, datagram)``; ``kind`` ``valid`` for the watch's own."""
     first = number * 10_000
     items = [(IMU, "valid", d) for d in as_datagrams(imu_wire(valid_rows(rng, valid_per_batch, first)))]
@@ -251,6 +270,46 @@ def batch(rng: np.random.Generator, number: int, valid_per_batch: int, kinds: di
         for offset, (kind, n) in enumerate(kinds[stream].items()):
             items += [(stream, kind, d) for d in mutate(rng, kind, n, first + 1000 * (offset + 1))]
     return (items[i] for i in rng.permutation(len(items)))
+
+
+class Fuzzer:
+    """The watch's two sockets and the intruders' two, sending to one recorder process and keeping the ledgers."""
+
+    def __init__(self, ports: dict[str, int], recorder: subprocess.Popen) -> None:
+        self.ports, self.recorder = ports, recorder
+        self.watch = {IMU: bound(WATCH_HOST), AUDIO: bound(WATCH_HOST)}
+        self.intruders = [bound(OTHER_HOST), bound(WATCH_HOST)]  # another host; another program on the watch's
+        self.ledgers = {IMU: Ledger(), AUDIO: Ledger()}
+
+    def send_batch(self, items: list[tuple[str, str, bytes]]) -> None:
+        """Book each datagram's fate by the oracle, send them all at full speed, wait until all are read."""
+        before = kernel_drops(self.ports)
+        for stream, verdicts in ((IMU, imu_verdicts), (AUDIO, audio_verdicts)):
+            mine = [(kind, datagram) for s, kind, datagram in items if s == stream]
+            ledger = self.ledgers[stream]
+            for (kind, datagram), reason in zip(mine, verdicts([d for _, d in mine])):
+                outcome = FOREIGN_SOURCE if kind == "foreign" else reason
+                ledger.book(kind, outcome, datagram)
+        for index, (stream, kind, datagram) in enumerate(items):
+            sender = self.intruders[index % 2] if kind == "foreign" else self.watch[stream]
+            sender.sendto(datagram, (WATCH_HOST, self.ports[stream]))
+        wait_drained(self.ports, self.recorder)
+        for stream, drops in kernel_drops(self.ports).items():
+            self.ledgers[stream].batch_drops += drops - before[stream]
+
+    def send_burst(self, stream: str, count: int) -> None:
+        """``count`` datagrams of the stream's burst kind from the watch, without waiting: the kernel drops some."""
+        size, reason = BURST[stream]
+        before = kernel_drops(self.ports)[stream]
+        datagram, address, sendto = bytes(size), (WATCH_HOST, self.ports[stream]), self.watch[stream].sendto
+        for _ in range(count):
+            sendto(datagram, address)
+        wait_drained(self.ports, self.recorder)
+        self.ledgers[stream].book_burst(reason, count, kernel_drops(self.ports)[stream] - before)
+
+    def close(self) -> None:
+        for sock in (*self.watch.values(), *self.intruders):
+            sock.close()
 
 
 def run_fuzz(
@@ -277,68 +336,28 @@ def run_fuzz(
         stderr=subprocess.PIPE, text=True,
     )
     recorder.stderr.readline()  # "recording to ...: listening on ..."
-    watch = {IMU: bound(WATCH_HOST), AUDIO: bound(WATCH_HOST)}
-    intruders = [bound(OTHER_HOST), bound(WATCH_HOST)]
-    ledgers = {IMU: Ledger(), AUDIO: Ledger()}
-    verdict = {IMU: imu_verdicts, AUDIO: audio_verdicts}
+    fuzzer = Fuzzer(ports, recorder)
     started = time.perf_counter()
-
-    def send(items: list[tuple[str, str, bytes]], sender_of) -> None:
-        by_stream = {stream: [item for item in items if item[0] == stream] for stream in ledgers}
-        for stream, stream_items in by_stream.items():
-            verdicts = verdict[stream]([d for _, _, d in stream_items])
-            ledger = ledgers[stream]
-            for (_, kind, datagram), reason in zip(stream_items, verdicts):
-                outcome = FOREIGN_SOURCE if kind == "foreign" else reason
-                ledger.outcomes[outcome] += 1
-                ledger.kinds[kind][outcome or "kept"] += 1
-                ledger.sent += 1
-                if outcome is None:
-                    ledger.kept.update(datagram)
-        for index, (stream, kind, datagram) in enumerate(items):
-            sender_of(stream, kind, index).sendto(datagram, (WATCH_HOST, ports[stream]))
-
-    def watch_or_intruder(stream: str, kind: str, index: int) -> socket.socket:
-        return intruders[index % 2] if kind == "foreign" else watch[stream]
-
-    # The watch's first valid datagrams pair both streams before anything else arrives.
-    send(list(batch(rng, 0, 1, {IMU: {}, AUDIO: {}})), watch_or_intruder)
-    wait_drained(ports, recorder)
+    fuzzer.send_batch(list(batch(rng, 0, 1, {IMU: {}, AUDIO: {}})))  # the watch's first valid datagrams pair it
     burst_every = max(1, batches // max(bursts, 1))
     for number in range(1, batches + 1):
-        before = kernel_drops(ports)
-        send(list(batch(rng, number, valid_per_batch, kinds)), watch_or_intruder)
-        wait_drained(ports, recorder)
-        for stream, drops in kernel_drops(ports).items():
-            ledgers[stream].batch_drops += drops - before[stream]
+        fuzzer.send_batch(list(batch(rng, number, valid_per_batch, kinds)))
         if bursts and number % burst_every == 0 and number // burst_every <= bursts:
-            for stream, (size, reason) in BURST.items():
-                before = kernel_drops(ports)
-                datagram = bytes(size)
-                sendto, address = watch[stream].sendto, (WATCH_HOST, ports[stream])
-                for _ in range(burst_size):
-                    sendto(datagram, address)
-                wait_drained(ports, recorder)
-                dropped = kernel_drops(ports)[stream] - before[stream]
-                ledger = ledgers[stream]
-                ledger.sent += burst_size
-                ledger.burst_sent += burst_size
-                ledger.burst_drops += dropped
-                ledger.outcomes[reason] += burst_size - dropped
-                ledger.kinds["burst"][reason] += burst_size - dropped
-                ledger.kinds["burst"]["kernel_dropped"] += dropped
+            for stream in (IMU, AUDIO):
+                fuzzer.send_burst(stream, burst_size)
     sending_s = time.perf_counter() - started
     time.sleep(1.0)  # one more flush of the counters
     alive = recorder.poll() is None
     recorder.send_signal(signal.SIGTERM)
     exit_status = recorder.wait(timeout=120)
     last_line = recorder.stderr.read().strip().splitlines()[-1:]
-    for sock in (*watch.values(), *intruders):
-        sock.close()
-    return check(out, ledgers, alive, exit_status, last_line, sending_s)
+    fuzzer.close()
+    return check(out, fuzzer.ledgers, alive, exit_status, last_line, sending_s)
 
 
-def check(out: Path, ledgers: dict[str, Ledger], alive: bool, exit_status: int, last_line: list[str], sending_s: float) -> dict:
+def check(
+    out: Path, ledgers: dict[str, Ledger], alive: bool, exit_status: int, last_line: list[str], sending_s: float
+) -> dict:
     """Read the session back (streaming: the audio runs to hundreds of MB) and hold it to the ledgers."""
     written = {IMU: hashlib.sha256(), AUDIO: hashlib.sha256()}
     count = {IMU: 0, AUDIO: 0}

@@ -75,7 +75,8 @@ CASES = [
     *[("s.mcap", how, argv, "s.mcap") for argv in SESSION_COMMANDS.values() for how in ("random", "header only")],
     *[("truth.npz", how, [*SESSION_COMMANDS["demos build"], "--truth", "{truth}"], "not a virtual-watch truth file")
       for how in ("garbled", "truncated")],
-    *[("model.pt", how, argv, "not a usable pose model") for argv in MODEL_COMMANDS.values() for how in ("garbled", "truncated")],
+    *[("model.pt", how, argv, "not a usable pose model") for argv in MODEL_COMMANDS.values()
+      for how in ("garbled", "truncated")],
     *[(f"csv/{name}", how, argv, "subject") for how in ("garbled", "truncated") for name, argv in (
         ("subject0_recording0.csv", ["pose", "eval", "--data", "csv", "--csv", "{csv}/subject0_recording0.csv"]),
         ("subject1_recording1.csv", ["pose", "train", "--data", "csv", "--csv", "{csv}", "--out", "{tmp}/m.pt"]),
