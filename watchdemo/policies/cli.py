@@ -18,7 +18,7 @@ from watchdemo.core.errors import UserError
 _CONFIG_OPTIONS = (
     "algo", "timesteps", "seed", "task_weight", "task_axes", "task_clearance", "collision_penalty", "success_bonus",
     "warm_start_epochs", "relabel", "normalize",
-    "bc_epochs", "n_envs", "vec_env", "train_goals",
+    "bc_epochs", "n_envs", "vec_env", "train_goals", "checkpoint_every",
 )
 
 
@@ -40,7 +40,9 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
             "JSON, no pickle, so loading it runs no code (policy.pt: the SB3 policy's state dict; "
             "policy.json: how to rebuild it; normalizer.json: the observation statistics), config.json "
             "(every setting and the demos' hash), checkpoints and TensorBoard logs (tensorboard --logdir "
-            "RUN/tb). Unset options take the defaults of watchdemo.policies.config.TrainConfig."
+            "RUN/tb). Every file is written atomically, and checkpoints are taken between rounds: a run that was "
+            "killed (even with SIGKILL) continues with --resume from its last checkpoint and ends where it would "
+            "have. Unset options take the defaults of watchdemo.policies.config.TrainConfig."
         ),
     )
     parser.add_argument("--demos", help="demos folder from 'watchdemo demos build', or a built-in set: "
@@ -74,6 +76,9 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     more.add_argument("--vec-env", choices=("dummy", "subproc"), help="envs in this process or one process each "
                       "(default dummy: faster on a 2-core machine)")
     more.add_argument("--train-goals", help="goal set the training envs draw from (default uniform:1000)")
+    more.add_argument("--checkpoint-every", type=positive_int, metavar="STEPS",
+                      help="env steps between checkpoints, taken between rounds: what a kill can lose and "
+                      "--resume continues from (default 50000)")
     parser.set_defaults(func=_train)
 
 
