@@ -20,9 +20,9 @@ import pytest
 from watchdemo.cli import main
 from watchdemo.envs.goals import goal_set
 from watchdemo.policies.config import TrainConfig
-from watchdemo.pose.inference import DEFAULT_MODEL
 from watchdemo.policies.demos import load_demonstrations
 from watchdemo.policies.train import train
+from watchdemo.pose.inference import DEFAULT_MODEL
 from watchdemo.sim.virtual_session import make_session
 
 TINY = {"n_envs": 2, "n_steps": 40, "batch_size": 40, "timesteps": 80, "checkpoint_every": 80, "warm_start_epochs": 1}

@@ -7,7 +7,6 @@ import pytest
 
 from watchdemo.core.placement import Placement
 from watchdemo.demos import segment
-from watchdemo.record import protocol
 from watchdemo.demos.retarget import (
     SETTLE_STEPS,
     SPEED_MARGIN,
@@ -20,6 +19,7 @@ from watchdemo.demos.retarget import (
     snap_goal,
 )
 from watchdemo.envs.goals import BOARD_TOPS, CUBE_HALF, START_POSITION, goal_set
+from watchdemo.record import protocol
 from watchdemo.sim.virtual_human import minimum_jerk_samples
 from watchdemo.sim.virtual_session import make_session
 

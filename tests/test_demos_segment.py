@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from watchdemo.demos import segment
-from watchdemo.record import protocol
 from watchdemo.envs.goals import goal_set
+from watchdemo.record import protocol
 from watchdemo.sim.virtual_session import PHASES, make_session
 
 

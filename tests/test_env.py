@@ -10,8 +10,6 @@ from gymnasium.utils.env_checker import check_env
 import watchdemo.envs  # noqa: F401  (registers the env)
 from watchdemo.envs import goals as shelf
 from watchdemo.envs import make_env
-from watchdemo.envs.observation import flat_names, flat_slice
-from watchdemo.policies import layout
 from watchdemo.envs.controllers import (
     action_towards,
     follow_path,
@@ -20,6 +18,8 @@ from watchdemo.envs.controllers import (
     straight_line_controller,
     via_point_controller,
 )
+from watchdemo.envs.observation import flat_names, flat_slice
+from watchdemo.policies import layout
 
 UPPER_MIDDLE = np.array([0.47, 0.0, 0.42])
 LOWER_LEFT = np.array([0.47, 0.15, 0.17])

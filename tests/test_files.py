@@ -11,7 +11,13 @@ import time
 import pytest
 
 from watchdemo.core.errors import UserError
-from watchdemo.core.files import atomic_path, atomic_write_bytes, atomic_write_json, read_json, recover
+from watchdemo.core.files import (
+    atomic_path,
+    atomic_write_bytes,
+    atomic_write_json,
+    read_json,
+    recover,
+)
 
 SIZE = 4_000_000
 

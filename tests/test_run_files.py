@@ -24,13 +24,8 @@ from watchdemo.envs import make_env
 from watchdemo.policies import runs
 from watchdemo.policies.config import TrainConfig
 from watchdemo.policies.demos import load_demonstrations
-from watchdemo.policies.train import (
-    make_venv,
-    new_model,
-    prepare_run,
-    save_artifacts,
-    train,
-)
+from watchdemo.policies.learner import make_venv, new_model, save_artifacts
+from watchdemo.policies.train import prepare_run, train
 
 ONE_ROUND = {**TINY, "timesteps": 80}
 #: The files ``watchdemo eval`` reads from a normalised GAIL run; it needs none of the others.

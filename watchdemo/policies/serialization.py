@@ -24,8 +24,8 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from watchdemo.core.errors import UserError, one_line
-from watchdemo.policies import runs
 from watchdemo.core.files import atomic_path, atomic_write_json
+from watchdemo.policies import runs
 
 #: The policy classes a policy.json may name (PPO's ``MlpPolicy`` is ``ActorCriticPolicy``).
 POLICY_CLASSES = {cls.__name__: cls for cls in (ActorCriticPolicy,)}
