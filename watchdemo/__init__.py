@@ -10,6 +10,7 @@ checks it):
 - :mod:`watchdemo.pose`: calibration, features, the arm-pose models, training, inference.
 - :mod:`watchdemo.demos`: segmentation, retargeting, replay, demonstration sets.
 - :mod:`watchdemo.policies`: GAIL, BC and baseline learners, run folders, evaluation.
+- :mod:`watchdemo.sweep`: grids of training runs and their evaluation as Ray tasks, and their table.
 - :mod:`watchdemo.quickstart`: the whole pipeline on the virtual watch.
 """
 

@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "watchdemo.pose.cli",
     "watchdemo.demos.build_cli",
     "watchdemo.policies.cli",
+    "watchdemo.sweep.cli",
     "watchdemo.quickstart",
 )
 
