@@ -14,6 +14,7 @@ import contextlib
 import dataclasses
 import logging
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -87,6 +88,11 @@ def describe(error: Exception) -> str:
     cause = getattr(error, "cause", None) or error
     text = str(cause).strip().splitlines()
     return f"{type(cause).__name__}: {text[0] if text else ''}"
+
+
+def plain(text: str) -> str:
+    """``text`` without the terminal colour codes Ray puts into remote tracebacks."""
+    return re.sub(r"\x1b\[[0-9;]*m", "", text)
 
 
 def progress_line(record: dict[str, Any], done: int, total: int) -> str:
@@ -165,7 +171,7 @@ def run_sweep(
                             result = ray.get(ref)
                         except ray.exceptions.RayError as error:
                             errors.append({"task": task.id, "error": describe(error)})
-                            store.save_failure(out, task, describe(error), str(error))
+                            store.save_failure(out, task, describe(error), plain(str(error)))
                             bar.write(f"[failed] {task.id}: {describe(error)}", file=log)
                         else:
                             store.save(out, result)
