@@ -1,132 +1,37 @@
 """The paper's learning task (section V.B), over several seeds: GAIL with and without each aid, and baselines.
 
-Every variant is trained on the same six demonstrations (default: the virtual human's true wrist
-paths, ``--demos virtual``; give a ``watchdemo demos build`` folder to use the watch pipeline's),
-then evaluated on ``between`` (the paper's green goals) and ``uniform:50`` (50 unseen goals), each
-clean and perturbed (action noise 0.1, start jitter 5 cm). The table gives the mean and the
-standard deviation over seeds of success rate, median placement error, collision rate and DTW
-distance to the virtual human's paths.
+Every variant (:data:`watchdemo.sweep.grid.VARIANTS`) is trained on the same six demonstrations
+(default: the virtual human's true wrist paths, ``--demos virtual``; give a ``watchdemo demos build``
+folder to use the watch pipeline's), then evaluated on ``between`` (the paper's green goals) and
+``uniform:50`` (50 unseen goals), each clean and perturbed (action noise 0.1, start jitter 5 cm).
+The table gives the mean and the standard deviation over seeds of success rate, median placement
+error, collision rate and DTW distance to the virtual human's paths.
+
+This is ``watchdemo sweep`` with the paper's settings: each variant x seed is one Ray task, on all
+of this machine's cores, or on a cluster with ``--address``.
 
     python experiments/learning_task.py --quick          # smaller budget, 3 seeds
     python experiments/learning_task.py --seeds 0 1 2 3 4
+    python experiments/learning_task.py --address ray://HEAD:10001
 
-Runs go to ``experiments/results/tmp/learning_task/DIGEST/`` (git-ignored; DIGEST names the demos) and are reused when present (delete them to
-retrain), so an interrupted benchmark picks up where it stopped. Results: ``learning_task.json`` and
-``learning_task.md`` in ``experiments/results/`` (``_quick`` suffixed with ``--quick``), rewritten
-after every run.
+Tasks go to ``experiments/results/tmp/learning_task[_quick]/`` (git-ignored; one JSON per finished
+task and its run folder) and finished ones are skipped, so an interrupted benchmark picks up where it
+stopped. Results: ``learning_task.json``, ``.md`` and ``.png`` in ``experiments/results/``
+(``_quick`` suffixed with ``--quick``, ``_TAG`` with ``--tag``), rewritten after every task.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import time
 from pathlib import Path
-
-import numpy as np
 
 from watchdemo.policies.config import TrainConfig
 from watchdemo.policies.demos import load_demonstrations
-from watchdemo.policies.evaluate import evaluate
-from watchdemo.policies.runs import SUMMARY
-from watchdemo.policies.train import train
+from watchdemo.sweep.engine import run_sweep
+from watchdemo.sweep.grid import VARIANTS, build_grid, evaluation_settings
 
 RESULTS = Path(__file__).with_name("results")
-
-#: Variant name -> TrainConfig settings. "gail" is the default configuration; the "gail-no-*"
-#: variants switch one aid off, "gail+*" switch an extra one on.
-VARIANTS = {
-    "gail": {},
-    "gail-no-task-term": {"task_weight": 0.0},
-    "gail-task-xy": {"task_axes": "xy"},
-    "gail-no-relabel": {"relabel": "none"},
-    "gail-plain": {
-        "task_weight": 0.0, "relabel": "none", "normalize": False, "warm_start_epochs": 0,
-        "task_clearance": 0.0, "collision_penalty": 0.0, "success_bonus": 0.0,
-    },
-    "gail+hindsight": {"relabel": "hindsight+shift"},
-    "gail-no-normalize": {"normalize": False},
-    "gail-no-warm-start": {"warm_start_epochs": 0},
-    "gail-no-carry": {"task_clearance": 0.0},
-    "gail-no-outcome": {"collision_penalty": 0.0, "success_bonus": 0.0},
-    "gail-previous-defaults": {"task_clearance": 0.0, "collision_penalty": 0.0, "success_bonus": 0.0},
-    "gail+lift": {"demo_lift": 0.008},
-    "bc": {"algo": "bc"},
-    "bc-no-relabel": {"algo": "bc", "relabel": "none"},
-    "ppo-task-term": {"algo": "ppo"},
-    "scripted": {"algo": "scripted"},
-}
-#: Evaluation settings: (goal set, perturbed).
-SETTINGS = (("between", False), ("between", True), ("uniform:50", False), ("uniform:50", True))
-#: Figures aggregated over seeds.
-FIGURES = ("success_rate", "placement_error_cm_median", "collision_rate", "dtw")
-
-
-def run_one(variant: str, seed: int, timesteps: int, demos, runs: Path) -> list[dict]:
-    """Train (unless already trained) and evaluate one variant with one seed in every setting."""
-    settings = {"timesteps": timesteps, **VARIANTS[variant], "seed": seed}
-    # Runs are reused only for the same demos: the folder is named after their digest.
-    run = runs / demos.digest[:12] / (f"{variant}-seed{seed}" + (f"-{timesteps}" if timesteps != 200_000 else ""))
-    if not (run / SUMMARY).is_file():  # written last: the run is complete
-        train(TrainConfig(**settings), demos, run)
-    trained = json.loads((run / SUMMARY).read_text())
-    rows = []
-    for goals, perturb in SETTINGS:
-        summary = evaluate(run, goals, perturb=perturb).summary()
-        rows.append({"variant": variant, "seed": seed, "train_seconds": trained.get("seconds"), **summary})
-    return rows
-
-
-def aggregate(rows: list[dict]) -> list[dict]:
-    """Mean and standard deviation over seeds of each figure, per variant and setting."""
-    table = []
-    for variant in dict.fromkeys(r["variant"] for r in rows):
-        for goals, perturb in SETTINGS:
-            group = [r for r in rows if r["variant"] == variant and r["goals"] == goals and r["perturb"] == perturb]
-            if not group:
-                continue
-            entry = {"variant": variant, "goals": goals, "perturb": perturb, "seeds": len(group)}
-            for figure in FIGURES:
-                values = np.array([r[figure] for r in group], dtype=float)
-                entry[figure] = {"mean": float(values.mean()), "std": float(values.std())}
-            table.append(entry)
-    return table
-
-
-def markdown(table: list[dict], meta: dict) -> str:
-    """The aggregated table as Markdown, one line per variant and setting."""
-    lines = [
-        "# Learning task: placing the cube on unseen shelf goals",
-        "",
-        f"Command: `{meta['command']}`. Demos: {meta['demos']} (6). GAIL/PPO budget: {meta['timesteps']} steps. "
-        f"Seeds: {meta['seeds']}. Mean ± std over seeds. Wall time: {meta['seconds'] / 60:.0f} min.",
-        "",
-        "| variant | goals | perturbed | seeds | success | median error (cm) | collisions | DTW to human (cm) |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for e in table:
-        cells = [
-            f"{e['success_rate']['mean']:.0%} ± {e['success_rate']['std']:.0%}",
-            f"{e['placement_error_cm_median']['mean']:.2f} ± {e['placement_error_cm_median']['std']:.2f}",
-            f"{e['collision_rate']['mean']:.0%} ± {e['collision_rate']['std']:.0%}",
-            f"{e['dtw']['mean']:.1f} ± {e['dtw']['std']:.1f}",
-        ]
-        lines.append(f"| {e['variant']} | {e['goals']} | {'yes' if e['perturb'] else 'no'} | {e['seeds']} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def vec_env_benchmark(demos, timesteps: int) -> dict:
-    """GAIL training speed (env steps/s) with all envs in-process vs one process per env."""
-    import tempfile
-
-    speeds = {}
-    for vec_env in ("dummy", "subproc"):
-        with tempfile.TemporaryDirectory() as folder:
-            summary = train(TrainConfig(timesteps=timesteps, vec_env=vec_env), demos, Path(folder) / "run")
-        speeds[vec_env] = summary["steps_per_second"]
-        print(f"{vec_env}: {speeds[vec_env]:.0f} steps/s", flush=True)
-    (RESULTS / "learning_task_vec_env.json").write_text(json.dumps({"timesteps": timesteps, "steps_per_second": speeds}, indent=1))
-    return speeds
+TITLE = "Learning task: placing the cube on unseen shelf goals"
 
 
 def main() -> None:
@@ -136,44 +41,29 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS), help="which variants")
     parser.add_argument("--demos", default="virtual", help="demos folder or built-in set (default virtual)")
     parser.add_argument("--timesteps", type=int, help="GAIL/PPO budget (default 400000, or 60000 with --quick)")
-    parser.add_argument("--tag", help="write the results to learning_task[_quick]_TAG.{json,md} (for ablations on fewer seeds)")
-    parser.add_argument("--vec-bench", action="store_true", help="only measure GAIL steps/s with dummy vs subproc envs")
+    parser.add_argument("--tag", help="write the results to learning_task[_quick]_TAG.{json,md,png} (for ablations on fewer seeds)")
+    parser.add_argument("--address", help="Ray cluster to run on (default: RAY_ADDRESS, else this machine)")
+    parser.add_argument("--cpus-per-task", type=int, default=1, help="CPUs Ray reserves per task (default 1)")
     args = parser.parse_args()
-    if args.vec_bench:
-        vec_env_benchmark(load_demonstrations(args.demos), args.timesteps or 19_200)
-        return
     timesteps = args.timesteps or (60_000 if args.quick else TrainConfig().timesteps)
-    runs = RESULTS / "tmp" / f"learning_task{'_quick' if args.quick else ''}"
     suffix = ("_quick" if args.quick else "") + (f"_{args.tag}" if args.tag else "")
+    command = "python experiments/learning_task.py " + " ".join(
+        (["--quick"] if args.quick else []) + ["--seeds", *map(str, args.seeds)] + ["--demos", args.demos]
+        + (["--timesteps", str(args.timesteps)] if args.timesteps else [])
+        + (["--variants", *args.variants] if args.variants != list(VARIANTS) else [])
+        + (["--tag", args.tag] if args.tag else [])
+    )
     demos = load_demonstrations(args.demos)
-    started = time.perf_counter()
-    rows: list[dict] = []
-    meta = {
-        "command": "python experiments/learning_task.py " + " ".join(
-            (["--quick"] if args.quick else []) + ["--seeds", *map(str, args.seeds)] + ["--demos", args.demos]
-            + (["--timesteps", str(args.timesteps)] if args.timesteps else [])
-            + (["--variants", *args.variants] if args.variants != list(VARIANTS) else [])
-            + (["--tag", args.tag] if args.tag else [])
-        ),
-        "demos": args.demos,
-        "timesteps": timesteps,
-        "seeds": args.seeds,
-    }
-    for variant in args.variants:
-        for seed in args.seeds if variant != "scripted" else args.seeds[:1]:
-            rows += run_one(variant, seed, timesteps, demos, runs)
-            table = aggregate(rows)
-            meta["seconds"] = time.perf_counter() - started
-            (RESULTS / f"learning_task{suffix}.json").write_text(json.dumps({"meta": meta, "table": table, "runs": rows}, indent=1))
-            (RESULTS / f"learning_task{suffix}.md").write_text(markdown(table, meta))
-            uniform = [r for r in rows[-4:] if r["goals"] == "uniform:50"]
-            print(
-                f"{variant} seed {seed}: uniform:50 success {uniform[0]['success_rate']:.0%} "
-                f"(perturbed {uniform[1]['success_rate']:.0%}), median error {uniform[0]['placement_error_cm_median']:.2f} cm, "
-                f"collisions {uniform[0]['collision_rate']:.0%}",
-                flush=True,
-            )
-    print(markdown(aggregate(rows), meta))
+    settings = evaluation_settings(["between", "uniform:50"], "both")
+    tasks = build_grid(args.variants, args.seeds, {args.demos: demos.digest}, [timesteps], settings)
+    report = run_sweep(
+        tasks, {args.demos: demos}, RESULTS / "tmp" / f"learning_task{'_quick' if args.quick else ''}",
+        address=args.address, cpus_per_task=args.cpus_per_task, results=RESULTS / f"learning_task{suffix}",
+        title=TITLE, command=command,
+    )
+    print(f"{report.finished} tasks trained, {report.skipped} done before, {len(report.errors)} failed: "
+          f"{RESULTS / f'learning_task{suffix}.md'}")
+    print((RESULTS / f"learning_task{suffix}.md").read_text())
 
 
 if __name__ == "__main__":

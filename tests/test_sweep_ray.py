@@ -22,7 +22,7 @@ from watchdemo.policies.demos import load_demonstrations
 from watchdemo.sweep import store
 from watchdemo.sweep.grid import build_grid, evaluation_settings, parse_overrides
 from watchdemo.sweep.table import aggregate
-from watchdemo.sweep.task import TIMING, run_task
+from watchdemo.sweep.task import run_task, without_timing
 
 TINY = ["n_envs=2", "n_steps=40", "batch_size=40", "bc_epochs=10"]
 SWEEP = [sys.executable, "-m", "watchdemo.cli", "sweep", "--goals", "between", "--perturb", "no", "--json"]
@@ -32,10 +32,6 @@ TWO_TASKS = [*SWEEP, "--demos", "scripted", "--algos", "scripted", "bc", "--set"
 def report_of(result: subprocess.CompletedProcess) -> dict:
     """The ``--json`` line, which comes last."""
     return json.loads(result.stdout.strip().splitlines()[-1])
-
-
-def without_timing(rows: list[dict]) -> list[dict]:
-    return [{k: v for k, v in row.items() if k not in TIMING} for row in rows]
 
 
 @pytest.fixture(scope="module")

@@ -25,6 +25,11 @@ RUNS = "runs"
 TIMING = ("train_seconds",)
 
 
+def without_timing(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``rows`` less their :data:`TIMING` fields: what two runs of the same task must agree on exactly."""
+    return [{key: value for key, value in row.items() if key not in TIMING} for row in rows]
+
+
 def run_task(task: Task, demos: Demonstrations | None) -> dict[str, Any]:
     """Train ``task``'s run and evaluate it in every setting.
 
