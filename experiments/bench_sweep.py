@@ -1,73 +1,96 @@
 """How much faster a sweep on Ray is than the same tasks run one after another, and that it finds the same.
 
 Six tiny tasks (GAIL, BC and PPO with two seeds each, small budgets, evaluated on ``between`` clean
-and perturbed) are run twice in one go: first one after another in this process
-(:func:`watchdemo.sweep.task.run_task`, what ``experiments/learning_task.py`` used to do), then as a
-local Ray sweep (:func:`watchdemo.sweep.engine.run_sweep`, one task per CPU; its time includes
-starting Ray and the workers' imports). The script prints and writes the two wall times, their
-ratio and whether every task's rows are identical (timing fields aside) to
-``experiments/results/bench_sweep.json``.
+and perturbed) are run twice in one go, each time as a fresh command timed from start to end:
+first one after another in one process (this script with ``--one-by-one``, as
+``experiments/learning_task.py`` used to run them), then as ``watchdemo sweep`` on a local Ray
+instance (one task per CPU; its time includes starting Ray and the workers' imports). The script
+prints and writes the two wall times, their ratio and whether every task's rows are identical
+(timing fields aside) to ``experiments/results/bench_sweep.json``.
 
-    python experiments/bench_sweep.py [--timesteps 2400]
+    python experiments/bench_sweep.py [--timesteps 7200]
 """
 
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-import ray
-
-from watchdemo.policies.demos import load_demonstrations
-from watchdemo.sweep.engine import run_sweep
-from watchdemo.sweep.grid import build_grid, evaluation_settings, parse_overrides
-from watchdemo.sweep.task import run_task, without_timing
-
 RESULTS = Path(__file__).with_name("results")
 ALGOS = ["gail", "bc", "ppo"]
-SEEDS = [0, 1]
-TINY = ["n_envs=2", "n_steps=120", "batch_size=120", "bc_epochs=30", "warm_start_epochs=10"]
+SEEDS = ["0", "1"]
+TINY = ["n_envs=2", "n_steps=120", "batch_size=120", "bc_epochs=60", "warm_start_epochs=10"]
+GOALS = ["--goals", "between", "--perturb", "both"]
+
+
+def one_by_one(out: Path, timesteps: int) -> None:
+    """Run the sweep's tasks one after another in this process; write each record to ``out/ID.json``."""
+    from watchdemo.policies.config import save_json
+    from watchdemo.policies.demos import load_demonstrations
+    from watchdemo.sweep.grid import build_grid, evaluation_settings, parse_overrides
+    from watchdemo.sweep.task import run_task
+
+    demos = load_demonstrations("scripted")
+    tasks = build_grid(ALGOS, [int(s) for s in SEEDS], {"scripted": demos.digest}, [timesteps],
+                       evaluation_settings(["between"], "both"), parse_overrides(TINY))
+    for task in tasks:
+        save_json(out / f"{task.id}.json", run_task(task, demos if task.demos else None)["record"])
+
+
+def timed(command: list[str]) -> float:
+    """Run ``command`` (its output thrown away); return its wall time in seconds."""
+    started = time.perf_counter()
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - started
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--timesteps", type=int, default=2400, help="GAIL/PPO budget per task (default 2400)")
+    parser.add_argument("--timesteps", type=int, default=7200, help="GAIL/PPO budget per task (default 7200)")
+    parser.add_argument("--one-by-one", type=Path, metavar="DIR", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    demos = load_demonstrations("scripted")
-    tasks = build_grid(ALGOS, SEEDS, {"scripted": demos.digest}, [args.timesteps],
-                       evaluation_settings(["between"], "both"), parse_overrides(TINY))
+    if args.one_by_one:
+        one_by_one(args.one_by_one, args.timesteps)
+        return
+    from watchdemo.sweep.task import without_timing
 
-    started = time.perf_counter()
-    one_by_one = {task.id: run_task(task, demos if task.demos else None)["record"] for task in tasks}
-    sequential = time.perf_counter() - started
-    print(f"{len(tasks)} tasks one after another: {sequential:.1f} s", flush=True)
-
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as folder:
-        started = time.perf_counter()
-        report = run_sweep(tasks, {"scripted": demos}, Path(folder), log=io.StringIO())
-        swept = time.perf_counter() - started
-        saved = {task.id: json.loads((Path(folder) / "tasks" / f"{task.id}.json").read_text()) for task in tasks}
-    print(f"the same {len(tasks)} tasks as a Ray sweep: {swept:.1f} s", flush=True)
-    identical = all(without_timing(saved[i]["rows"]) == without_timing(one_by_one[i]["rows"]) for i in one_by_one)
+        sequential_out, sweep_out = Path(folder) / "one_by_one", Path(folder) / "sweep"
+        sequential_out.mkdir()
+        sequential = timed([sys.executable, __file__, "--one-by-one", str(sequential_out), "--timesteps", str(args.timesteps)])
+        print(f"6 tasks one after another: {sequential:.1f} s", flush=True)
+        swept = timed([sys.executable, "-m", "watchdemo.cli", "sweep", "--demos", "scripted", "--algos", *ALGOS,
+                       "--seeds", *SEEDS, "--timesteps", str(args.timesteps), "--set", *TINY, *GOALS,
+                       "--out", str(sweep_out)])
+        print(f"the same tasks as a Ray sweep: {swept:.1f} s", flush=True)
+        alone = {p.name: json.loads(p.read_text()) for p in sorted(sequential_out.glob("*.json"))}
+        swept_records = {p.name: json.loads(p.read_text()) for p in sorted((sweep_out / "tasks").glob("*.json"))}
+    identical = alone.keys() == swept_records.keys() and all(
+        without_timing(alone[name]["rows"]) == without_timing(swept_records[name]["rows"]) for name in alone)
+    import ray
+
     result = {
-        "tasks": [task.id for task in tasks],
-        "settings": TINY + [f"timesteps={args.timesteps}"],
+        "tasks": sorted(name.removesuffix(".json") for name in alone),
+        "settings": TINY + [f"timesteps={args.timesteps}"] + GOALS,
         "cpus": os.cpu_count(),
         "ray": ray.__version__,
-        "load_average_at_end": os.getloadavg()[0],
+        "load_average_before": round(load_before, 2),
+        "load_average_after": round(os.getloadavg()[0], 2),
         "sequential_seconds": round(sequential, 1),
         "sweep_seconds": round(swept, 1),
         "ratio": round(swept / sequential, 3),
-        "failed": len(report.errors),
         "identical_rows": identical,
-        "task_seconds_one_by_one": {i: r["seconds"] for i, r in one_by_one.items()},
+        "task_seconds_one_by_one": {name.removesuffix(".json"): r["seconds"] for name, r in alone.items()},
+        "task_seconds_in_sweep": {name.removesuffix(".json"): r["seconds"] for name, r in swept_records.items()},
     }
-    print(f"ratio {result['ratio']:.2f} (target <= 0.6); rows identical per task: {identical}")
+    print(f"ratio {result['ratio']:.2f} (target <= 0.6); every task's rows identical: {identical}")
     (RESULTS / "bench_sweep.json").write_text(json.dumps(result, indent=1) + "\n")
 
 

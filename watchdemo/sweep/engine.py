@@ -145,12 +145,12 @@ def run_sweep(
     def rows() -> list[dict[str, Any]]:
         return [row for task in tasks if records[task.id] for row in records[task.id]["rows"]]
 
-    def write_table() -> None:
+    def write_table(plot: bool) -> None:
         meta = {"command": command, "engine": "ray", "address": address or "local", "seeds": sorted({t.seed for t in tasks}),
                 "tasks": len(tasks), "skipped": skipped, "failed": len(errors),
                 "finished": sum(1 for r in records.values() if r) - skipped,
                 "seconds": round(time.perf_counter() - started, 1)}
-        write_results(results or out / RESULTS, rows(), meta, title)
+        write_results(results or out / RESULTS, rows(), meta, title, plot)
 
     if todo:
         with connect(address, log):
@@ -178,7 +178,7 @@ def run_sweep(
                             records[task.id] = result["record"]
                             bar.write(progress_line(result["record"], bar.n + 1, len(tasks)), file=log)
                         bar.update()
-                        write_table()
+                        write_table(plot=False)  # the plot once at the end: it costs a CPU second the tasks need
                 except KeyboardInterrupt:
                     for ref in pending:
                         ray.cancel(ref, force=True)
@@ -186,6 +186,6 @@ def run_sweep(
                     bar.write(f"interrupted: {done} of {len(tasks)} tasks have finished, in {out}; "
                               "run the same command again to do the rest", file=log)
                     raise
-    write_table()
+    write_table(plot=True)
     finished = sum(1 for record in records.values() if record) - skipped
     return Report(address or "local", len(tasks), finished, skipped, errors, round(time.perf_counter() - started, 1), aggregate(rows()))

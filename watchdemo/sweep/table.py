@@ -89,12 +89,12 @@ def success_figure(table: list[dict[str, Any]], out: Path) -> Path:
     return out
 
 
-def write_results(stem: Path, rows: list[dict[str, Any]], meta: dict[str, Any], title: str) -> list[Path]:
-    """Write ``STEM.json`` (meta, table and every row), ``STEM.md`` and ``STEM.png``; return their paths."""
+def write_results(stem: Path, rows: list[dict[str, Any]], meta: dict[str, Any], title: str, plot: bool = True) -> list[Path]:
+    """Write ``STEM.json`` (meta, table and every row), ``STEM.md`` and (``plot``) ``STEM.png``; return their paths."""
     table = aggregate(rows)
     data, text = Path(f"{stem}.json"), Path(f"{stem}.md")
     save_json(data, {"meta": meta, "table": table, "runs": rows})
     temporary = Path(f"{text}.tmp")
     temporary.write_text(markdown(table, meta, title))
     temporary.replace(text)
-    return [data, text] + ([success_figure(table, Path(f"{stem}.png"))] if table else [])
+    return [data, text] + ([success_figure(table, Path(f"{stem}.png"))] if plot and table else [])
