@@ -35,6 +35,8 @@ def test_a_task_id_changes_with_what_decides_its_result_and_only_with_that():
         build_grid(["gail-no-carry"], [0], DEMOS, [960], SETTINGS),
     ]
     assert len({task.id, *(other[0].id for other in others)}) == 5
+    (in_a_folder,) = build_grid(["bc"], [3], {"/data/day 1/demos/": "c" * 64}, [960], SETTINGS)
+    assert in_a_folder.id.startswith("bc-demos-seed3-")  # the folder's name, no budget: BC takes no env steps
 
 
 def test_overrides_take_each_fields_type():

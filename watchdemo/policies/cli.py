@@ -71,8 +71,9 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     more = parser.add_argument_group("other settings")
     more.add_argument("--bc-epochs", type=positive_int, help="epochs of --algo bc (default 100)")
     more.add_argument("--n-envs", type=positive_int, help="parallel training envs (default 8)")
-    more.add_argument("--vec-env", choices=("dummy", "subproc"), help="envs in this process or one process each "
-                      "(default dummy: faster on a 2-core machine)")
+    more.add_argument("--vec-env", choices=("dummy", "subproc"), help="envs in this process (SB3 DummyVecEnv) or one "
+                      "process each (SubprocVecEnv); same results either way. Default dummy: on a 2-core machine one "
+                      "process steps 2 envs faster than two, and GAIL trains faster (experiments/bench_vec_env.py)")
     more.add_argument("--train-goals", help="goal set the training envs draw from (default uniform:1000)")
     parser.set_defaults(func=_train)
 

@@ -57,11 +57,13 @@ def _sweep(args: argparse.Namespace) -> int:
     from watchdemo.policies.config import TrainConfig
     from watchdemo.policies.demos import load_demonstrations
     from watchdemo.sweep.engine import RESULTS, run_sweep
-    from watchdemo.sweep.grid import build_grid, evaluation_settings, parse_overrides
+    from watchdemo.sweep.grid import USES_DEMOS, VARIANTS, build_grid, evaluation_settings, parse_overrides
 
     settings = evaluation_settings(args.goals, args.perturb)
     overrides = parse_overrides(args.overrides)
-    demos = {source: load_demonstrations(source) for source in dict.fromkeys(args.demos or [])}
+    learns_from_demos = any(VARIANTS[name].get("algo", "gail") in USES_DEMOS for name in args.algos)
+    sources = dict.fromkeys(args.demos or []) if learns_from_demos else {}
+    demos = {source: load_demonstrations(source) for source in sources}
     tasks = build_grid(args.algos, args.seeds, {s: d.digest for s, d in demos.items()},
                        args.timesteps or [TrainConfig().timesteps], settings, overrides)
     command = "watchdemo " + shlex.join(sys.argv[1:]) if sys.argv[1:2] == ["sweep"] else "watchdemo sweep"

@@ -135,21 +135,23 @@ def run_sweep(
     from tqdm import tqdm
 
     out.mkdir(parents=True, exist_ok=True)
+    address = address or os.environ.get("RAY_ADDRESS")
     records = {task.id: store.finished(out, task) for task in tasks}
     todo = [task for task in tasks if records[task.id] is None]
     skipped = len(tasks) - len(todo)
     errors: list[dict[str, str]] = []
     started = time.perf_counter()
-    address = address or os.environ.get("RAY_ADDRESS")
 
-    def rows() -> list[dict[str, Any]]:
+    def rows() -> list[dict[str, Any]]:  # in the grid's order, whatever order the tasks finished in
         return [row for task in tasks if records[task.id] for row in records[task.id]["rows"]]
 
+    def done() -> int:
+        return sum(1 for record in records.values() if record)
+
     def write_table(plot: bool) -> None:
-        meta = {"command": command, "engine": "ray", "address": address or "local", "seeds": sorted({t.seed for t in tasks}),
-                "tasks": len(tasks), "skipped": skipped, "failed": len(errors),
-                "finished": sum(1 for r in records.values() if r) - skipped,
-                "seconds": round(time.perf_counter() - started, 1)}
+        meta = {"command": command, "engine": "ray", "address": address or "local",
+                "seeds": sorted({t.seed for t in tasks}), "tasks": len(tasks), "skipped": skipped,
+                "finished": done() - skipped, "failed": len(errors), "seconds": round(time.perf_counter() - started, 1)}
         write_results(results or out / RESULTS, rows(), meta, title, plot)
 
     if todo:
@@ -169,7 +171,7 @@ def run_sweep(
                         task = pending.pop(ref)
                         try:
                             result = ray.get(ref)
-                        except ray.exceptions.RayError as error:
+                        except ray.exceptions.RayError as error:  # the task raised, or its worker died
                             errors.append({"task": task.id, "error": describe(error)})
                             store.save_failure(out, task, describe(error), plain(str(error)))
                             bar.write(f"[failed] {task.id}: {describe(error)}", file=log)
@@ -182,10 +184,9 @@ def run_sweep(
                 except KeyboardInterrupt:
                     for ref in pending:
                         ray.cancel(ref, force=True)
-                    done = sum(1 for record in records.values() if record)
-                    bar.write(f"interrupted: {done} of {len(tasks)} tasks have finished, in {out}; "
+                    bar.write(f"interrupted: {done()} of {len(tasks)} tasks have finished, in {out}; "
                               "run the same command again to do the rest", file=log)
                     raise
     write_table(plot=True)
-    finished = sum(1 for record in records.values() if record) - skipped
-    return Report(address or "local", len(tasks), finished, skipped, errors, round(time.perf_counter() - started, 1), aggregate(rows()))
+    seconds = round(time.perf_counter() - started, 1)
+    return Report(address or "local", len(tasks), done() - skipped, skipped, errors, seconds, aggregate(rows()))
