@@ -31,7 +31,7 @@ GOALS = ["--goals", "between", "--perturb", "both"]
 
 def one_by_one(out: Path, timesteps: int) -> None:
     """Run the sweep's tasks one after another in this process; write each record to ``out/ID.json``."""
-    from watchdemo.policies.config import save_json
+    from watchdemo.core.files import atomic_write_json
     from watchdemo.policies.demos import load_demonstrations
     from watchdemo.sweep.grid import build_grid, evaluation_settings, parse_overrides
     from watchdemo.sweep.task import run_task
@@ -40,7 +40,7 @@ def one_by_one(out: Path, timesteps: int) -> None:
     tasks = build_grid(ALGOS, [int(s) for s in SEEDS], {"scripted": demos.digest}, [timesteps],
                        evaluation_settings(["between"], "both"), parse_overrides(TINY))
     for task in tasks:
-        save_json(out / f"{task.id}.json", run_task(task, demos if task.demos else None)["record"])
+        atomic_write_json(out / f"{task.id}.json", run_task(task, demos if task.demos else None)["record"])
 
 
 def timed(command: list[str]) -> float:

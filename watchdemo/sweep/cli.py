@@ -57,7 +57,13 @@ def _sweep(args: argparse.Namespace) -> int:
     from watchdemo.policies.config import TrainConfig
     from watchdemo.policies.demos import load_demonstrations
     from watchdemo.sweep.engine import RESULTS, run_sweep
-    from watchdemo.sweep.grid import USES_DEMOS, VARIANTS, build_grid, evaluation_settings, parse_overrides
+    from watchdemo.sweep.grid import (
+        USES_DEMOS,
+        VARIANTS,
+        build_grid,
+        evaluation_settings,
+        parse_overrides,
+    )
 
     settings = evaluation_settings(args.goals, args.perturb)
     overrides = parse_overrides(args.overrides)

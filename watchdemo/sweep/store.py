@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from watchdemo.core.errors import UserError
-from watchdemo.policies.config import save_json
+from watchdemo.core.files import atomic_write_json
 from watchdemo.policies.runs import read_json
 from watchdemo.sweep.grid import Task
 from watchdemo.sweep.task import RUNS
@@ -51,12 +51,12 @@ def save(out: Path, result: dict[str, Any]) -> None:
     shutil.rmtree(run, ignore_errors=True)  # left by a sweep stopped between the rename and the record
     partial.rename(run)
     (out / TASKS).mkdir(parents=True, exist_ok=True)
-    save_json(out / TASKS / f"{record['id']}.json", record)
+    atomic_write_json(out / TASKS / f"{record['id']}.json", record)
     (out / FAILED / f"{record['id']}.json").unlink(missing_ok=True)
 
 
 def save_failure(out: Path, task: Task, error: str, traceback: str) -> None:
     """Write why ``task`` failed to ``DIR/failed/ID.json`` (a re-run tries it again)."""
     (out / FAILED).mkdir(parents=True, exist_ok=True)
-    save_json(out / FAILED / f"{task.id}.json", {"id": task.id, "task": task.to_dict(), "error": error,
+    atomic_write_json(out / FAILED / f"{task.id}.json", {"id": task.id, "task": task.to_dict(), "error": error,
                                                   "traceback": traceback})

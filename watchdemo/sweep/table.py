@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from watchdemo.policies.config import save_json
+from watchdemo.core.files import atomic_write_json
 
 #: Figures aggregated over seeds.
 FIGURES = ("success_rate", "placement_error_cm_median", "collision_rate", "dtw")
@@ -93,7 +93,7 @@ def write_results(stem: Path, rows: list[dict[str, Any]], meta: dict[str, Any], 
     """Write ``STEM.json`` (meta, table and every row), ``STEM.md`` and (``plot``) ``STEM.png``; return their paths."""
     table = aggregate(rows)
     data, text = Path(f"{stem}.json"), Path(f"{stem}.md")
-    save_json(data, {"meta": meta, "table": table, "runs": rows})
+    atomic_write_json(data, {"meta": meta, "table": table, "runs": rows})
     temporary = Path(f"{text}.tmp")
     temporary.write_text(markdown(table, meta, title))
     temporary.replace(text)
