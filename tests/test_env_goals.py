@@ -96,3 +96,40 @@ def test_model_shelf_matches_the_geometry_constants():
         assert geom.size[1] * 2 == pytest.approx(shelf.DIVIDER_THICKNESS)
         assert geom.pos[0] - geom.size[0] == pytest.approx(shelf.DIVIDER_FRONT_X)
     assert model.geom("cube").size[0] * 2 == pytest.approx(shelf.CUBE_SIZE)
+
+
+def test_goals_on_a_board_are_accepted_and_every_named_set_lies_on_one():
+    for spec in ("demo", "between", "uniform:200"):
+        for goal in shelf.goal_set(spec, seed=3):
+            np.testing.assert_array_equal(shelf.require_on_board(goal, spec), goal)
+    assert shelf.board_of(np.array([0.47, 0.0, 0.17])) == 0 and shelf.board_of(np.array([0.47, 0.0, 0.425])) == 1
+
+
+@pytest.mark.parametrize("goal", [
+    (0.47, 0.0, 0.30),  # between the boards, in mid-air
+    (0.47, 0.0, 0.15),  # the board's top, not the cube's centre on it
+    (0.30, 0.0, 0.17),  # in front of the shelf
+    (0.56, 0.0, 0.17),  # behind the dividers' front
+    (0.47, 0.24, 0.17),  # in the side wall
+])
+def test_a_goal_off_the_boards_is_refused_in_one_line_that_says_where_the_boards_are(goal):
+    with pytest.raises(UserError) as error:
+        shelf.require_on_board(np.array(goal), "--goal")
+    message = str(error.value)
+    assert "\n" not in message and "--goal" in message
+    assert f"x {shelf.GOAL_X[0]:.2f}..{shelf.GOAL_X[1]:.2f}" in message and "z 0.17 or 0.42" in message
+
+
+def test_a_goal_file_is_a_goal_set_with_header_and_comments_and_its_bad_line_is_named(tmp_path):
+    good = tmp_path / "goals.csv"
+    good.write_text("x,y,z\n0.47,0.05,0.17  # lower board\n\n# upper board next\n0.45,-0.1,0.42\n")
+    np.testing.assert_allclose(shelf.goal_set(str(good)), [[0.47, 0.05, 0.17], [0.45, -0.1, 0.42]])
+    bad = tmp_path / "bad.csv"
+    bad.write_text("0.47,0.05,0.17\n0.47,0.05,0.9\n")
+    with pytest.raises(UserError, match=r"bad.csv line 2\) is not on a reachable board"):
+        shelf.goal_set(str(bad))
+    (tmp_path / "empty.csv").write_text("x,y,z\n")
+    with pytest.raises(UserError, match="holds no goals"):
+        shelf.goal_set(str(tmp_path / "empty.csv"))
+    with pytest.raises(UserError, match="cannot read goal file"):
+        shelf.goal_set(str(tmp_path / "missing.csv"))

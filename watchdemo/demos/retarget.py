@@ -31,7 +31,8 @@ from watchdemo.envs.controllers import CARRY_CLEARANCE
 from watchdemo.envs.goals import (
     BOARD_TOPS,
     CUBE_HALF,
-    DIVIDER_FRONT_X,
+    GOAL_HALF_Y,
+    GOAL_X,
     PANEL_THICKNESS,
     SHELF_BACK_X,
     SHELF_FRONT_X,
@@ -61,8 +62,6 @@ EDGE_GAP_M = 0.015
 APPROACH_M = 0.12
 #: Control steps over which a path that starts near the shelf is drawn level with the opening.
 LIFT_STEPS = 5
-#: Goals stay this far inside the shelf's front and in front of its dividers.
-GOAL_INSET_M = 0.01
 #: Wrist speed below which the start and end of a demo count as still (and are not replayed).
 MOVING_SPEED_M_S = 0.02
 #: Control steps kept free after the release, so the cube can fall and settle before the horizon.
@@ -127,12 +126,10 @@ def snap_goal(point_world: np.ndarray) -> np.ndarray | None:
     x, y, z = np.asarray(point_world, dtype=float)
     heights = np.asarray(BOARD_TOPS) + CUBE_HALF
     board = int(np.argmin(np.abs(heights - z)))
-    inside = SHELF_HALF_WIDTH - PANEL_THICKNESS - CUBE_HALF
     on_shelf = SHELF_FRONT_X - SHELF_TOLERANCE_M <= x <= SHELF_BACK_X and abs(y) <= SHELF_HALF_WIDTH + SHELF_TOLERANCE_M
     if abs(heights[board] - z) > BOARD_TOLERANCE_M or not on_shelf:
         return None
-    depth = (SHELF_FRONT_X + CUBE_HALF + GOAL_INSET_M, DIVIDER_FRONT_X - CUBE_HALF - GOAL_INSET_M)
-    return np.array([np.clip(x, *depth), np.clip(y, -inside, inside), heights[board]])
+    return np.array([np.clip(x, *GOAL_X), np.clip(y, -GOAL_HALF_Y, GOAL_HALF_Y), heights[board]])
 
 
 def keep_clear(path: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, float]:
@@ -152,7 +149,7 @@ def keep_clear(path: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, float]:
     half_opening = max(SHELF_HALF_WIDTH - PANEL_THICKNESS - CUBE_HALF - SIDE_GAP_M, abs(float(goal[1])))
     high = ceiling - CUBE_HALF - CEILING_GAP_M
     front = SHELF_FRONT_X - CUBE_HALF - FRONT_GAP_M
-    deepest = max(DIVIDER_FRONT_X - CUBE_HALF - GOAL_INSET_M, float(goal[0]))
+    deepest = max(GOAL_X[1], float(goal[0]))
     clear = np.array(path, dtype=float)
     clear[:, 0] = np.minimum(clear[:, 0], deepest)
     # Higher over the board's front edge, down to the release height once the cube is over the board.

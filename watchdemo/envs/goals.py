@@ -49,6 +49,14 @@ BETWEEN_Y = (-0.075, 0.075)
 #: Region that ``uniform:N`` goals are drawn from (x and y ranges, on either board).
 UNIFORM_X = (0.44, 0.50)
 UNIFORM_Y = (-0.18, 0.18)
+#: How far a goal stays inside the shelf's front edge and in front of the dividers.
+GOAL_INSET = 0.01
+#: Where a goal (the cube's centre) can rest on a board and be reached through a compartment's
+#: open front: depth from just inside the front edge to just in front of the dividers, across
+#: between the side walls, and at a board's goal height to within :data:`GOAL_HEIGHT_TOLERANCE`.
+GOAL_X = (SHELF_FRONT_X + CUBE_HALF + GOAL_INSET, DIVIDER_FRONT_X - CUBE_HALF - GOAL_INSET)
+GOAL_HALF_Y = SHELF_HALF_WIDTH - PANEL_THICKNESS - CUBE_HALF
+GOAL_HEIGHT_TOLERANCE = 0.01
 
 
 def goal_height(board: int) -> float:
@@ -62,17 +70,17 @@ def _grid(ys: tuple[float, ...]) -> np.ndarray:
 
 
 def goal_set(spec: str, seed: int | None = None) -> np.ndarray:
-    """Return the goals of a named set as an ``(N, 3)`` array.
+    """Return the goals of a named set, or of a goal file, as an ``(N, 3)`` array.
 
     Args:
         spec: ``"demo"`` (the six demonstrated goals: three across on each board),
-            ``"between"`` (the four goals half-way between neighbouring demo goals), or
+            ``"between"`` (the four goals half-way between neighbouring demo goals),
             ``"uniform:N"`` (N goals drawn uniformly over the reachable shelf region, on a board
-            chosen at random for each).
-        seed: seed of the ``uniform:N`` draw; the named sets ignore it.
+            chosen at random for each), or the path of a CSV file of goals (:func:`read_goal_file`).
+        seed: seed of the ``uniform:N`` draw; the others ignore it.
 
     Raises:
-        UserError: the spec is none of these.
+        UserError: the spec is none of these, or a file's goal is not on a board.
     """
     if spec == "demo":
         return _grid(DEMO_Y)
@@ -92,7 +100,9 @@ def goal_set(spec: str, seed: int | None = None) -> np.ndarray:
                 np.asarray(BOARD_TOPS)[boards] + CUBE_HALF,
             ]
         )
-    raise UserError(f"unknown goal set {spec!r}: use 'demo', 'between' or 'uniform:N'")
+    if spec.lower().endswith(".csv"):
+        return read_goal_file(spec)
+    raise UserError(f"unknown goal set {spec!r}: use 'demo', 'between', 'uniform:N' or a FILE.csv of goals")
 
 
 def parse_goal(text: str) -> np.ndarray:
@@ -109,3 +119,59 @@ def parse_goal(text: str) -> np.ndarray:
     if values.shape != (3,) or not np.all(np.isfinite(values)):
         raise UserError(f"goal {text!r}: give three comma-separated numbers in metres, e.g. 0.47,0,0.17")
     return values
+
+
+def board_of(goal: np.ndarray) -> int | None:
+    """The board (0 = lower, 1 = upper) whose goal height ``goal`` is at, or None if it is at neither."""
+    heights = np.asarray(BOARD_TOPS) + CUBE_HALF
+    board = int(np.argmin(np.abs(heights - goal[2])))
+    return board if abs(heights[board] - goal[2]) <= GOAL_HEIGHT_TOLERANCE else None
+
+
+def where_goals_go() -> str:
+    """Where goals can be, in words (for error messages)."""
+    heights = " or ".join(f"{goal_height(b):.2f}" for b in range(len(BOARD_TOPS)))
+    return (
+        f"goals rest on a shelf board: x {GOAL_X[0]:.2f}..{GOAL_X[1]:.2f}, y {-GOAL_HALF_Y:.2f}..{GOAL_HALF_Y:.2f}, "
+        f"z {heights} (lower or upper board, within {100 * GOAL_HEIGHT_TOLERANCE:.0f} cm) in metres, env world frame"
+    )
+
+
+def require_on_board(goal: np.ndarray, source: str) -> np.ndarray:
+    """``goal`` as a float ``(3,)`` array if it lies in a board's reachable region (:data:`GOAL_X`, ...).
+
+    Raises:
+        UserError: it does not; the message says where the boards are. ``source`` names where the
+            goal came from (``--goal``, a file's line).
+    """
+    goal = np.asarray(goal, dtype=float).reshape(3)
+    inside = GOAL_X[0] - 1e-9 <= goal[0] <= GOAL_X[1] + 1e-9 and abs(goal[1]) <= GOAL_HALF_Y + 1e-9
+    if board_of(goal) is None or not inside:
+        shown = ",".join(f"{v:g}" for v in goal)
+        raise UserError(f"goal {shown} ({source}) is not on a reachable board: {where_goals_go()}")
+    return goal
+
+
+def read_goal_file(path: str) -> np.ndarray:
+    """The goals of a CSV file: one goal ``x,y,z`` (metres) a line; a header line and ``#`` comments are skipped.
+
+    Raises:
+        UserError: the file cannot be read, holds no goal, or a line is not a goal on a board.
+    """
+    try:
+        lines = open(path, encoding="utf-8").read().splitlines()
+    except (OSError, UnicodeDecodeError) as error:
+        raise UserError(f"cannot read goal file {path}: {getattr(error, 'strerror', None) or error}") from None
+    goals = []
+    for number, line in enumerate(lines, start=1):
+        text = line.split("#")[0].strip()
+        if not text or (number == 1 and not any(c.isdigit() for c in text)):
+            continue  # blank, comment or header
+        try:
+            goal = parse_goal(text)
+        except UserError as error:
+            raise UserError(f"{path} line {number}: {error}") from None
+        goals.append(require_on_board(goal, f"{path} line {number}"))
+    if not goals:
+        raise UserError(f"goal file {path} holds no goals: write one x,y,z a line, in metres")
+    return np.array(goals)
