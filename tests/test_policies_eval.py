@@ -16,6 +16,8 @@ from watchdemo.policies.train import train
 SUMMARY_KEYS = {
     "run", "algo", "goals", "perturb", "n_goals", "success_rate", "placement_error_cm_median",
     "placement_error_cm_mean", "collision_rate", "release_rate", "path_length_m_mean", "jerk_mean", "dtw",
+    "dtw_virtual", "dtw_demos", "demos", "success_by_region", "n_outside_hull", "success_rate_inside_hull",
+    "success_rate_outside_hull",
 }
 
 
@@ -70,6 +72,7 @@ def test_eval_cli_prints_one_json_line_last_and_writes_plots_and_a_video(scripte
     assert set(summary) == SUMMARY_KEYS and summary["success_rate"] == 1.0
     assert (tmp_path / "plots" / "paths.png").stat().st_size > 10_000
     assert (tmp_path / "plots" / "errors.png").stat().st_size > 10_000
+    assert (tmp_path / "plots" / "regions.png").stat().st_size > 10_000
     from PIL import Image
 
     with Image.open(tmp_path / "v.gif") as gif:
@@ -145,3 +148,33 @@ def test_outcome_terms_penalise_the_first_collision_once_and_reward_success_at_t
     env.reset()
     rewards = [env.step(np.zeros((2, 4)))[1] for _ in steps]
     np.testing.assert_allclose(rewards, [[1, -9], [1, 1], [6, 1]])
+
+
+def test_the_demos_hull_is_a_polygon_a_segment_or_a_point_and_goals_off_its_board_are_outside():
+    from watchdemo.envs.goals import goal_set
+    from watchdemo.policies.generalisation import HULL_TOLERANCE, hull_distance, outside_hull
+
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.5, 0.5]])
+    np.testing.assert_allclose(hull_distance(np.array([[0.5, 0.2], [2.0, 0.5], [-1.0, -1.0]]), square), [0, 1, np.sqrt(2)])
+    line = np.array([[0.47, -0.15], [0.47, 0.0], [0.47, 0.15]])
+    np.testing.assert_allclose(hull_distance(np.array([[0.47, 0.1], [0.50, 0.0], [0.47, 0.2]]), line), [0, 0.03, 0.05])
+    np.testing.assert_allclose(hull_distance(np.array([[3.0, 4.0]]), np.zeros((2, 2))), [5.0])
+    demo = goal_set("demo")
+    assert not outside_hull(goal_set("between"), demo).any()  # half-way between demo goals: interpolation
+    lower_only = demo[demo[:, 2] < 0.3]
+    assert outside_hull(goal_set("between"), lower_only).tolist() == [False, False, True, True]  # no upper demos
+    uniform = goal_set("uniform:200")
+    off_line = np.abs(uniform[:, 0] - 0.47) > HULL_TOLERANCE
+    np.testing.assert_array_equal(outside_hull(uniform, demo)[off_line], True)
+
+
+def test_eval_reports_success_by_region_and_outside_the_hull(scripted_run):
+    summary = evaluate(scripted_run, "uniform:20", demos="scripted").summary()
+    regions = summary["success_by_region"]
+    assert sum(r["n"] for r in regions) == 20 and {r["board"] for r in regions} == {0, 1}
+    placed = sum(r["n"] * r["success_rate"] for r in regions)
+    assert placed == pytest.approx(20 * summary["success_rate"])
+    assert 0 < summary["n_outside_hull"] < 20
+    inside, outside = summary["success_rate_inside_hull"], summary["success_rate_outside_hull"]
+    n_out = summary["n_outside_hull"]
+    assert (20 - n_out) * inside + n_out * outside == pytest.approx(placed)

@@ -85,7 +85,7 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
         data = read_truth(truth)
         paths = demo_paths({k: data[k] for k in ("t", "wrist", "demo")}, data.placement)
         goals = np.array(data["goals_world"])
-        return Demonstrations(replay_paths(paths, goals), goals, str(truth)), "ground truth"
+        return Demonstrations(replay_paths(paths, goals), goals, str(truth), virtual_person=True), "ground truth"
     demos = load_demonstrations(out)
     print(f"      {len(demos.trajectories)} of 6 demos replayed onto their goals: {out}", file=log, flush=True)
     return demos, "pose model"
@@ -117,8 +117,8 @@ def run_quickstart(out: Path, seed: int = 0, timesteps: int | None = None, log: 
         train(config, demos, out / algo)
     for algo in ("gail", "bc"):
         print(f"[4/4] evaluating {algo} on {EVAL_GOALS}", file=log, flush=True)
-        evaluation = evaluate(out / algo, EVAL_GOALS)
-        write_plots(evaluation, out / "plots" / algo, demos.trajectories)
+        evaluation = evaluate(out / algo, EVAL_GOALS, demos=demos)
+        write_plots(evaluation, out / "plots" / algo)
         summary = evaluation.summary()
         print("      " + format_summary(summary), file=log, flush=True)
         report[algo] = {key: summary[key] for key in REPORT_KEYS}

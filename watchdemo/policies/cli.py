@@ -8,8 +8,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from pathlib import Path
+
+import numpy as np
 
 from watchdemo.core.cli_options import positive_int
 from watchdemo.core.errors import UserError
@@ -102,48 +103,100 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Goals evaluated when none are chosen.
+DEFAULT_GOALS = "uniform:50"
+
+
+def add_goal_options(parser: argparse.ArgumentParser) -> None:
+    """The options that choose the goals and the setting of an evaluation (``eval``, ``compare``)."""
+    goals = parser.add_argument_group("goals and setting")
+    goals.add_argument("--goals", metavar="SET", help="demo, between, uniform:N or a FILE.csv of goals, one x,y,z "
+                       f"a line in metres (default {DEFAULT_GOALS}, unless --goal is given)")
+    goals.add_argument("--goal", action="append", default=[], metavar="X,Y,Z",
+                       help="a goal of your own, metres, env world frame (repeatable; added to --goals)")
+    goals.add_argument("--goal-seed", type=int, default=0, help="seed of the uniform:N draw (default 0)")
+    goals.add_argument("--perturb", action="store_true",
+                       help="add action noise (std 0.1 of full speed, 5 mm per step) and start jitter (up to 5 cm per axis)")
+    goals.add_argument("--seed", type=int, default=0, help="reset seed of the first goal's episode (default 0)")
+    goals.add_argument("--demos", help="demos to measure dtw_demos against: a demos folder or scripted/virtual "
+                       "(default: each run's own)")
+
+
+def chosen_goals(args: argparse.Namespace) -> tuple[np.ndarray, str]:
+    """The goals of ``--goals`` and every ``--goal``, and a name for them (parts joined by "+").
+
+    Raises:
+        UserError: a set is unknown, or a goal is not three numbers on a reachable board.
+    """
+    from watchdemo.envs.goals import goal_set, parse_goal, require_on_board
+
+    specs = [args.goals] if args.goals else ([] if args.goal else [DEFAULT_GOALS])
+    parts = [goal_set(spec, seed=args.goal_seed) for spec in specs]
+    names = list(specs)
+    if args.goal:
+        parts.append(np.array([require_on_board(parse_goal(text), f"--goal {text}") for text in args.goal]))
+        names.append(f"{len(args.goal)} given goal{'s' * (len(args.goal) > 1)}")
+    return np.vstack(parts), "+".join(names)
+
+
 def _register_eval(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "eval",
-        help="evaluate a trained run on a goal set: success, placement error, collisions, human-likeness",
+        help="evaluate a trained run on shelf goals: success, placement error, collisions, human-likeness; "
+        "write every episode for Foxglove",
         description=(
             "Run a policy once per goal and report the success rate (placed within 2 cm, at rest, without "
-            "striking the shelf), placement error (median and mean), collision rate, path length, jerk and "
-            "the DTW distance (cm) of its tool paths to the virtual human's own paths to the same goals. "
-            "The run is read from tensors and JSON only, never unpickled; runs saved by older versions "
-            "(policy.zip, vecnormalize.pkl) are refused: convert your own with 'watchdemo convert RUN'."
+            "striking the shelf), placement error (median and mean), collision rate, path length, jerk, "
+            "human-likeness and where on the shelf it succeeds. Human-likeness: dtw_demos is the DTW distance "
+            "(cm) of its tool paths to the nearest demo moved onto the same start and goal; dtw_virtual, to the "
+            "virtual person's own path to the goal, where the virtual person made the demos (dtw: that figure "
+            "always, as before). Goals: a named set, a goal file, and/or --goal points; a goal off the shelf's "
+            "boards is refused. --out writes every episode: trajectories.csv (one row per goal and step), "
+            "trajectories.mcap (Foxglove SceneUpdates on /eval/scene: open it in Foxglove and scrub) and "
+            "summary.json. The run is read from tensors and JSON only, never unpickled; runs saved by older "
+            "versions (policy.zip, vecnormalize.pkl) are refused: convert your own with 'watchdemo convert RUN'."
         ),
     )
     parser.add_argument("--policy", required=True, type=Path, help="run folder from 'watchdemo train'")
-    parser.add_argument("--goals", default="uniform:50", help="demo, between or uniform:N (default uniform:50)")
-    parser.add_argument("--perturb", action="store_true",
-                        help="add action noise (std 0.1 of full speed, 5 mm per step) and start jitter (up to 5 cm per axis)")
-    parser.add_argument("--seed", type=int, default=0, help="reset seed of the first goal's episode (default 0)")
-    parser.add_argument("--goal-seed", type=int, default=0, help="seed of the uniform:N draw (default 0)")
-    parser.add_argument("--plots", type=Path, help="folder for paths.png (demos red, policy green) and errors.png")
-    parser.add_argument("--video", type=Path, help="GIF of the policy placing cubes on the first 4 goals")
-    parser.add_argument("--json", action="store_true", help="print the summary as one JSON line, last")
+    add_goal_options(parser)
+    output = parser.add_argument_group("output")
+    output.add_argument("--out", type=Path, metavar="DIR", help="folder for every episode: trajectories.csv, "
+                        "trajectories.mcap and summary.json")
+    output.add_argument("--videos", action="store_true", help="with --out: one GIF per goal, DIR/videos/goal_NNN.gif")
+    output.add_argument("--plots", type=Path, help="folder for paths.png (demos red, policy green), errors.png "
+                        "and regions.png (success by region of the shelf)")
+    output.add_argument("--video", type=Path, help="GIF of the policy placing cubes on the first 4 goals")
+    output.add_argument("--json", action="store_true", help="print the summary as one JSON line, last")
     parser.set_defaults(func=_eval)
 
 
 def _eval(args: argparse.Namespace) -> int:
-    if args.video is not None:
+    if args.video is not None or args.videos:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo loads: render offscreen
-    from watchdemo.envs.goals import goal_set
+    if args.videos and args.out is None:
+        raise UserError("--videos writes into the --out folder: give --out DIR")
     from watchdemo.policies.evaluate import evaluate
 
-    goal_set(args.goals)  # a bad set name fails here, before any loading
-    evaluation = evaluate(args.policy, args.goals, perturb=args.perturb, seed=args.seed, goal_seed=args.goal_seed)
+    goals, label = chosen_goals(args)  # a bad goal fails here, before any loading
+    evaluation = evaluate(args.policy, goals, perturb=args.perturb, seed=args.seed, demos=args.demos, label=label)
     summary = evaluation.summary()
     print(format_summary(summary))
-    if args.plots is not None:
-        for path in write_plots(evaluation, args.plots, run_demos(args.policy)):
-            print(f"wrote {path}")
-    if args.video is not None:
-        from watchdemo.policies.video import VIDEO_GOALS, record_video
+    if args.out is not None:
+        from watchdemo.policies.rollouts import write_rollouts
 
-        goals = goal_set(args.goals, seed=args.goal_seed)[:VIDEO_GOALS]
-        print(f"wrote {record_video(args.policy, goals, args.video, perturb=args.perturb, seed=args.seed)}")
+        for path in write_rollouts(evaluation, args.out):
+            print(f"wrote {path}")
+    if args.plots is not None:
+        for path in write_plots(evaluation, args.plots):
+            print(f"wrote {path}")
+    if args.video is not None or args.videos:
+        from watchdemo.policies.video import VIDEO_GOALS, record_video, record_videos
+
+        if args.video is not None:
+            print(f"wrote {record_video(args.policy, goals[:VIDEO_GOALS], args.video, perturb=args.perturb, seed=args.seed)}")
+        if args.videos:
+            folder = record_videos(args.policy, goals, args.out / "videos", perturb=args.perturb, seed=args.seed)
+            print(f"wrote {len(goals)} videos into {folder}")
     if args.json:
         print(json.dumps(summary))
     return 0
@@ -152,41 +205,36 @@ def _eval(args: argparse.Namespace) -> int:
 def format_summary(summary: dict) -> str:
     """One readable line of an evaluation summary."""
     setting = " perturbed" if summary["perturb"] else ""
+    if summary["dtw_demos"] is None:
+        likeness = "no demos to measure human-likeness against"
+    else:
+        likeness = f"DTW to demos {summary['dtw_demos']:.1f} cm"
+    if summary["dtw_virtual"] is not None:
+        likeness += f", to the virtual person {summary['dtw_virtual']:.1f} cm"
+    hull = ""
+    if summary["n_outside_hull"]:
+        hull = (f"; {summary['n_outside_hull']} goals outside the demos' hull, "
+                f"{summary['success_rate_outside_hull']:.0%} placed")
     return (
         f"{summary['algo']} on {summary['goals']}{setting}: {summary['success_rate']:.0%} placed of "
         f"{summary['n_goals']}, placement error median {summary['placement_error_cm_median']:.2f} cm "
         f"(mean {summary['placement_error_cm_mean']:.2f}), collisions {summary['collision_rate']:.0%}, "
-        f"path {summary['path_length_m_mean']:.2f} m, jerk {summary['jerk_mean']:.1f} m/s^3, "
-        f"DTW to human {summary['dtw']:.1f} cm"
+        f"path {summary['path_length_m_mean']:.2f} m, jerk {summary['jerk_mean']:.1f} m/s^3, {likeness}{hull}"
     )
 
 
-def run_demos(run: Path) -> list:
-    """The demos a run was trained on, where they can still be loaded (else none)."""
-    from watchdemo.policies.demos import load_demonstrations
-    from watchdemo.policies.runs import read_run
+def write_plots(evaluation, folder: Path) -> list[Path]:
+    """Write ``paths.png`` (with the evaluation's reference demos in red), ``errors.png`` and
+    ``regions.png`` into ``folder``; return their paths."""
+    from watchdemo.policies.plots import errors_figure, paths_figure, regions_figure
+    from watchdemo.policies.rollouts import make_folder
 
-    source = read_run(run)["demos"]["source"]
-    if not source:
-        return []
-    try:
-        return load_demonstrations(source).trajectories
-    except UserError:
-        print(f"note: the demos of {run} ({source}) are gone; plotting without them", file=sys.stderr)
-        return []
-
-
-def write_plots(evaluation, folder: Path, demos: list) -> list[Path]:
-    """Write ``paths.png`` (with ``demos`` in red) and ``errors.png`` into ``folder``; return their paths."""
-    from watchdemo.policies.plots import demo_tool_paths, errors_figure, paths_figure
-
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise UserError(f"cannot make plots folder {folder}: {error.strerror or error}") from None
+    make_folder(folder, "plots")
+    demos = [] if evaluation.reference is None else list(evaluation.reference.paths)
     return [
-        paths_figure(evaluation, demo_tool_paths(demos), folder / "paths.png"),
+        paths_figure(evaluation, demos, folder / "paths.png"),
         errors_figure(evaluation, folder / "errors.png"),
+        regions_figure(evaluation, folder / "regions.png"),
     ]
 
 

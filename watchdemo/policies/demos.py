@@ -38,6 +38,9 @@ class Demonstrations:
     trajectories: list  #: ``imitation`` trajectories (flattened obs, fixed length) that replayed successfully
     goals: np.ndarray  #: ``(N, 3)`` the goal of each demo
     source: str  #: the folder or built-in name they were loaded from
+    #: whether the virtual person demonstrated them (``virtual``, or sessions of the virtual watch
+    #: with their truth files), so that its own path to a new goal is the truth to compare with
+    virtual_person: bool = False
 
     @property
     def digest(self) -> str:
@@ -130,7 +133,7 @@ def load_demonstrations(spec: str | Path) -> Demonstrations:
     if text in BUILTIN_SETS:
         goals = goal_set("demo")
         trajectories = scripted_demos(goals) if text == "scripted" else virtual_human_demos(goals)
-        return Demonstrations(trajectories, goals, text)
+        return Demonstrations(trajectories, goals, text, virtual_person=text == "virtual")
     folder = Path(text)
     if not (folder / "demos.json").is_file():
         raise UserError(
@@ -141,8 +144,11 @@ def load_demonstrations(spec: str | Path) -> Demonstrations:
         from watchdemo.demos.dataset import load_demos
     except ImportError:
         raise UserError("this installation has no demos stage (watchdemo.demos.dataset); use a built-in set") from None
-    trajectories = load_demos(folder).successful()
+    demo_set = load_demos(folder)
+    trajectories = demo_set.successful()
     if not trajectories:
         raise UserError(f"{folder} holds no demos that replayed onto their goals: record and build better ones")
     goals = np.array([t.obs[0, layout.DESIRED] for t in trajectories], dtype=float)
-    return Demonstrations(trajectories, goals, str(folder))
+    sessions = demo_set.manifest.get("sessions", [])
+    virtual = bool(sessions) and all(session.get("truth") for session in sessions)
+    return Demonstrations(trajectories, goals, str(folder), virtual_person=virtual)

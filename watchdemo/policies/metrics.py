@@ -27,7 +27,8 @@ def dtw_distance(a: np.ndarray, b: np.ndarray) -> float:
 
     Both paths are first resampled by arc length (:func:`resample_by_length`), so the measure
     compares shapes, not speeds. The cost is the optimal warping's summed point distances divided
-    by the number of matched pairs on it.
+    by the number of matched pairs on it. The table is filled one anti-diagonal at a time (each
+    cell needs only the two diagonals before it), so evaluating hundreds of goals stays quick.
     """
     a, b = resample_by_length(np.asarray(a, float), DTW_POINTS), resample_by_length(np.asarray(b, float), DTW_POINTS)
     cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
@@ -35,11 +36,11 @@ def dtw_distance(a: np.ndarray, b: np.ndarray) -> float:
     total = np.full((n + 1, m + 1), np.inf)
     steps = np.zeros((n + 1, m + 1))
     total[0, 0] = 0.0
-    for i in range(1, n + 1):
-        for j in range(1, m + 1):
-            options = (total[i - 1, j - 1], total[i - 1, j], total[i, j - 1])
-            k = int(np.argmin(options))
-            previous = ((i - 1, j - 1), (i - 1, j), (i, j - 1))[k]
-            total[i, j] = cost[i - 1, j - 1] + options[k]
-            steps[i, j] = steps[previous] + 1
+    for diagonal in range(2, n + m + 1):
+        i = np.arange(max(1, diagonal - m), min(n, diagonal - 1) + 1)
+        j = diagonal - i
+        options = np.stack([total[i - 1, j - 1], total[i - 1, j], total[i, j - 1]])
+        k = options.argmin(axis=0)  # ties go to the diagonal move first, then i - 1
+        total[i, j] = cost[i - 1, j - 1] + options[k, np.arange(len(i))]
+        steps[i, j] = steps[i - (k != 2), j - (k != 1)] + 1
     return float(total[n, m] / steps[n, m])

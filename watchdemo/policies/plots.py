@@ -4,6 +4,8 @@
   the policy's paths in green, the goals, and the shelf drawn in; a 3-D view and a side view.
 * :func:`errors_figure`: placement error per goal, green where placed, red where not, the 2 cm
   success line, and where on the shelf each goal lies (coloured by its error).
+* :func:`regions_figure`: a heat map of the success rate over each board's goal region
+  (:mod:`watchdemo.policies.generalisation`), with the demos' goals and the goals outside their hull.
 """
 
 from __future__ import annotations
@@ -114,8 +116,49 @@ def errors_figure(evaluation: Evaluation, out: Path) -> Path:
     return out
 
 
-def demo_tool_paths(trajectories: list) -> list[np.ndarray]:
-    """Tool paths of demos up to their release, for :func:`paths_figure`."""
-    from watchdemo.policies.augment import release_path
+def regions_figure(evaluation: Evaluation, out: Path) -> Path:
+    """Save the success rate by region of each board as PNG: a heat map seen from above, the robot below it.
 
-    return [release_path(t) for t in trajectories]
+    Cells hold their goal count; the demos' goals are black squares, and goals outside the demos'
+    hull are ringed, so interpolation and extrapolation can be told apart at a glance.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from watchdemo.policies.generalisation import outside_hull, region_edges, success_grid
+
+    goals = np.array([r.goal for r in evaluation.results])
+    success = np.array([r.success for r in evaluation.results])
+    counts, rates = success_grid(goals, success)
+    x_edges, y_edges = region_edges()
+    demo_goals = np.zeros((0, 3)) if evaluation.reference is None else evaluation.reference.goals
+    outside = outside_hull(goals, demo_goals) if len(demo_goals) else np.ones(len(goals), dtype=bool)
+    boards = len(shelf.BOARD_TOPS)
+    figure, axes = plt.subplots(boards, 1, figsize=(8, 2.4 * boards), sharex=True, squeeze=False)
+    for board in range(boards):
+        ax = axes[boards - 1 - board, 0]  # the upper board on top
+        image = ax.pcolormesh(y_edges, x_edges, rates[board], cmap="RdYlGn", vmin=0, vmax=1, shading="flat")
+        for i in range(len(x_edges) - 1):
+            for j in range(len(y_edges) - 1):
+                if counts[board, i, j]:
+                    ax.text((y_edges[j] + y_edges[j + 1]) / 2, (x_edges[i] + x_edges[i + 1]) / 2,
+                            f"{rates[board, i, j]:.0%}\nof {counts[board, i, j]:.0f}", ha="center", va="center", fontsize=7)
+        on_board = np.array([shelf.board_of(g) == board for g in goals], dtype=bool)
+        ax.scatter(goals[on_board & outside, 1], goals[on_board & outside, 0], s=14, facecolors="none",
+                   edgecolors="k", linewidths=0.6, label="goal outside the demos' hull")
+        ax.scatter(goals[on_board & ~outside, 1], goals[on_board & ~outside, 0], s=6, color="k", label="goal inside it")
+        demos_here = np.array([shelf.board_of(g) == board for g in demo_goals], dtype=bool)
+        ax.scatter(demo_goals[demos_here, 1], demo_goals[demos_here, 0], marker="s", s=40, color="k", label="demo goal")
+        ax.set(ylabel="x, depth (m)", title=f"{'lower' if board == 0 else 'upper'} board")
+        figure.colorbar(image, ax=ax, label="success rate")
+    axes[-1, 0].invert_xaxis()  # as the robot sees it: its left (+y) on the left (the axes are shared)
+    axes[-1, 0].set_xlabel("y, across the shelf (m), the robot's left on the left")
+    figure.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=7)
+    figure.suptitle(f"{evaluation.algo} on {evaluation.goals}{' (perturbed)' if evaluation.perturb else ''}: "
+                    "success by region")
+    figure.tight_layout(rect=(0, 0.06, 1, 1))
+    figure.savefig(out, dpi=120)
+    plt.close(figure)
+    return out

@@ -47,15 +47,15 @@ def arm_scene(
     """One ``SceneUpdate`` of the arm at time ``t_ns`` (positions in the body frame, metres)."""
     color = _AMBIGUOUS if multimodal else _ARM
     points = [np.zeros(3), np.asarray(elbow), np.asarray(wrist)]
-    spheres = [_sphere(p, np.full(3, _JOINT_SIZE), color) for p in points]
+    spheres = [sphere(p, np.full(3, _JOINT_SIZE), color) for p in points]
     for centre, std in ((elbow, elbow_std), (wrist, wrist_std)):
         spread = Color(r=color.r, g=color.g, b=color.b, a=0.25)
-        spheres.append(_sphere(centre, np.maximum(2 * np.asarray(std), 0.005), spread))
+        spheres.append(sphere(centre, np.maximum(2 * np.asarray(std), 0.005), spread))
     line = LinePrimitive(
         type=LinePrimitive.LINE_STRIP,
         pose=Pose(orientation=Quaternion(w=1.0)),
         thickness=0.02,
-        points=[_point(p) for p in points],
+        points=[point(p) for p in points],
         color=color,
     )
     entity = SceneEntity(
@@ -77,11 +77,13 @@ def body_transform(t_ns: int, placement: Placement) -> FrameTransform:
     )
 
 
-def _point(p: np.ndarray) -> Point3:
+def point(p: np.ndarray) -> Point3:
+    """A Foxglove point of a position (metres)."""
     return Point3(x=float(p[0]), y=float(p[1]), z=float(p[2]))
 
 
-def _sphere(centre: np.ndarray, size: np.ndarray, color: Color) -> SpherePrimitive:
+def sphere(centre: np.ndarray, size: np.ndarray, color: Color) -> SpherePrimitive:
+    """A Foxglove sphere (an ellipsoid of diameters ``size``) at ``centre``, unrotated."""
     return SpherePrimitive(
         pose=Pose(position=Vector3(x=float(centre[0]), y=float(centre[1]), z=float(centre[2])), orientation=Quaternion(w=1.0)),
         size=Vector3(x=float(size[0]), y=float(size[1]), z=float(size[2])),
