@@ -5,10 +5,15 @@ paths, ``--demos virtual``; give a ``watchdemo demos build`` folder to use the w
 then evaluated on ``between`` (the paper's green goals) and ``uniform:50`` (50 unseen goals), each
 clean and perturbed (action noise 0.1, start jitter 5 cm). The table gives the mean and the
 standard deviation over seeds of success rate, median placement error, collision rate and DTW
-distance to the virtual human's paths.
+distance to the virtual human's paths and to the demos (the nearest demo moved onto the same start
+and goal). ``promp`` (a ProMP of the demos' paths) and ``scripted`` train nothing random and run once.
 
     python experiments/learning_task.py --quick          # smaller budget, 3 seeds
     python experiments/learning_task.py --seeds 0 1 2 3 4
+    python experiments/learning_task.py --variants promp --tag promp --beside experiments/results/learning_task.json
+
+``--beside FILE.json`` puts the table of an earlier run of this script (GAIL's, say) into the
+Markdown next to the new rows, so a new learner is compared without retraining the old ones.
 
 Runs go to ``experiments/results/tmp/learning_task/DIGEST/`` (git-ignored; DIGEST names the demos) and are reused when present (delete them to
 retrain), so an interrupted benchmark picks up where it stopped. Results: ``learning_task.json`` and
@@ -54,12 +59,15 @@ VARIANTS = {
     "bc": {"algo": "bc"},
     "bc-no-relabel": {"algo": "bc", "relabel": "none"},
     "ppo-task-term": {"algo": "ppo"},
+    "promp": {"algo": "promp"},
     "scripted": {"algo": "scripted"},
 }
+#: Variants that train nothing random (the same run whatever the seed): run with the first seed only.
+DETERMINISTIC = ("promp", "scripted")
 #: Evaluation settings: (goal set, perturbed).
 SETTINGS = (("between", False), ("between", True), ("uniform:50", False), ("uniform:50", True))
 #: Figures aggregated over seeds.
-FIGURES = ("success_rate", "placement_error_cm_median", "collision_rate", "dtw")
+FIGURES = ("success_rate", "placement_error_cm_median", "collision_rate", "dtw", "dtw_demos")
 
 
 def run_one(variant: str, seed: int, timesteps: int, demos, runs: Path) -> list[dict]:
@@ -87,29 +95,40 @@ def aggregate(rows: list[dict]) -> list[dict]:
                 continue
             entry = {"variant": variant, "goals": goals, "perturb": perturb, "seeds": len(group)}
             for figure in FIGURES:
-                values = np.array([r[figure] for r in group], dtype=float)
+                values = np.array([r.get(figure) for r in group], dtype=float)  # None (not measured) is NaN
                 entry[figure] = {"mean": float(values.mean()), "std": float(values.std())}
             table.append(entry)
     return table
 
 
-def markdown(table: list[dict], meta: dict) -> str:
-    """The aggregated table as Markdown, one line per variant and setting."""
+def _cell(figure: dict | None, percent: bool, digits: int = 1) -> str:
+    """``mean ± std`` of an aggregated figure; a dash where it was not measured."""
+    if figure is None or np.isnan(figure["mean"]):
+        return "—"
+    if percent:
+        return f"{figure['mean']:.0%} ± {figure['std']:.0%}"
+    return f"{figure['mean']:.{digits}f} ± {figure['std']:.{digits}f}"
+
+
+def markdown(table: list[dict], meta: dict, beside: list[dict] | None = None) -> str:
+    """The aggregated table as Markdown, one line per variant and setting (``beside``'s rows after, marked)."""
     lines = [
         "# Learning task: placing the cube on unseen shelf goals",
         "",
         f"Command: `{meta['command']}`. Demos: {meta['demos']} (6). GAIL/PPO budget: {meta['timesteps']} steps. "
-        f"Seeds: {meta['seeds']}. Mean ± std over seeds. Wall time: {meta['seconds'] / 60:.0f} min.",
+        f"Seeds: {meta['seeds']}. Mean ± std over seeds. Wall time: {meta['seconds'] / 60:.0f} min."
+        + (f" Rows marked * are from {meta['beside']}, not rerun." if beside else ""),
         "",
-        "| variant | goals | perturbed | seeds | success | median error (cm) | collisions | DTW to human (cm) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| variant | goals | perturbed | seeds | success | median error (cm) | collisions | DTW to human (cm) | DTW to demos (cm) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for e in table:
+    for e in [*table, *({**row, "variant": f"{row['variant']}*"} for row in beside or [])]:
         cells = [
-            f"{e['success_rate']['mean']:.0%} ± {e['success_rate']['std']:.0%}",
-            f"{e['placement_error_cm_median']['mean']:.2f} ± {e['placement_error_cm_median']['std']:.2f}",
-            f"{e['collision_rate']['mean']:.0%} ± {e['collision_rate']['std']:.0%}",
-            f"{e['dtw']['mean']:.1f} ± {e['dtw']['std']:.1f}",
+            _cell(e["success_rate"], True),
+            _cell(e["placement_error_cm_median"], False, 2),
+            _cell(e["collision_rate"], True),
+            _cell(e["dtw"], False),
+            _cell(e.get("dtw_demos"), False),
         ]
         lines.append(f"| {e['variant']} | {e['goals']} | {'yes' if e['perturb'] else 'no'} | {e['seeds']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -138,6 +157,8 @@ def main() -> None:
     parser.add_argument("--timesteps", type=int, help="GAIL/PPO budget (default 400000, or 60000 with --quick)")
     parser.add_argument("--tag", help="write the results to learning_task[_quick]_TAG.{json,md} (for ablations on fewer seeds)")
     parser.add_argument("--vec-bench", action="store_true", help="only measure GAIL steps/s with dummy vs subproc envs")
+    parser.add_argument("--beside", type=Path, help="an earlier results JSON of this script whose table is shown "
+                        "beside the new rows in the Markdown (not rerun)")
     args = parser.parse_args()
     if args.vec_bench:
         vec_env_benchmark(load_demonstrations(args.demos), args.timesteps or 19_200)
@@ -154,18 +175,21 @@ def main() -> None:
             + (["--timesteps", str(args.timesteps)] if args.timesteps else [])
             + (["--variants", *args.variants] if args.variants != list(VARIANTS) else [])
             + (["--tag", args.tag] if args.tag else [])
+            + (["--beside", str(args.beside)] if args.beside else [])
         ),
         "demos": args.demos,
         "timesteps": timesteps,
         "seeds": args.seeds,
+        **({"beside": str(args.beside)} if args.beside else {}),
     }
+    beside = json.loads(args.beside.read_text())["table"] if args.beside else None
     for variant in args.variants:
-        for seed in args.seeds if variant != "scripted" else args.seeds[:1]:
+        for seed in args.seeds if variant not in DETERMINISTIC else args.seeds[:1]:
             rows += run_one(variant, seed, timesteps, demos, runs)
             table = aggregate(rows)
             meta["seconds"] = time.perf_counter() - started
             (RESULTS / f"learning_task{suffix}.json").write_text(json.dumps({"meta": meta, "table": table, "runs": rows}, indent=1))
-            (RESULTS / f"learning_task{suffix}.md").write_text(markdown(table, meta))
+            (RESULTS / f"learning_task{suffix}.md").write_text(markdown(table, meta, beside))
             uniform = [r for r in rows[-4:] if r["goals"] == "uniform:50"]
             print(
                 f"{variant} seed {seed}: uniform:50 success {uniform[0]['success_rate']:.0%} "
@@ -173,7 +197,7 @@ def main() -> None:
                 f"collisions {uniform[0]['collision_rate']:.0%}",
                 flush=True,
             )
-    print(markdown(aggregate(rows), meta))
+    print(markdown(aggregate(rows), meta, beside))
 
 
 if __name__ == "__main__":

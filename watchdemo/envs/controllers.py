@@ -5,7 +5,8 @@ A controller maps the env's Dict observation to an action. Two are provided, bot
 which strikes a board's edge for most goals, and the lift-and-reach via-point path that people make
 (rise to the goal's height in front of the shelf, then reach in level with the board).
 :func:`follow_path` drives the env along a given tool-point path, one point per control step,
-which is how a human demonstration becomes env observations and actions.
+which is how a human demonstration becomes env observations and actions; :class:`PathFollower` does
+the same as a controller, for a path planned from each episode's start and goal.
 """
 
 from __future__ import annotations
@@ -40,6 +41,17 @@ def action_towards(tool: np.ndarray, target: np.ndarray, step_length: float, rel
     velocity = (np.asarray(target) - np.asarray(tool)) / step_length
     velocity /= max(1.0, float(np.abs(velocity).max()))
     return np.append(velocity, 1.0 if release else -1.0).astype(np.float32)
+
+
+def path_action(tool: np.ndarray, path: np.ndarray, step: int, step_length: float, release: bool = True) -> np.ndarray:
+    """The action at control step ``step`` of following ``path``, one point per step.
+
+    Each step aims from where the tool is at the path's next point (the last one, once past it),
+    so the tool is drawn back onto the path after a disturbance; once the path has run out (step
+    ``len(path)``), the cube is let go if ``release``.
+    """
+    target = path[min(step + 1, len(path) - 1)]
+    return action_towards(tool, target, step_length, release=release and step >= len(path))
 
 
 def straight_line_plan(start: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -111,6 +123,33 @@ def straight_line_controller(env: gym.Env) -> WaypointController:
 def via_point_controller(env: gym.Env) -> WaypointController:
     """The lift-and-reach scripted expert for ``env``."""
     return WaypointController(lift_and_reach_plan, env.unwrapped.step_length)
+
+
+class PathFollower:
+    """Follow a path planned from each episode's first observation, one point per control step, then let go.
+
+    The learned-path controllers (a ProMP conditioned on the start and goal) are this with their
+    own plan; :func:`follow_path` drives a given path the same way.
+
+    Args:
+        plan: turns (start, goal) into the ``(T, 3)`` tool path, ``T < horizon``.
+        step_length: the env's tool travel per step at full speed (``env.unwrapped.step_length``).
+        horizon: the env's episode length in steps (``env.unwrapped.horizon``).
+    """
+
+    def __init__(self, plan: Plan, step_length: float, horizon: int) -> None:
+        self.plan = plan
+        self.step_length = step_length
+        self.horizon = horizon
+        self._path = np.zeros((1, 3))
+
+    def __call__(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The action for Dict observation ``obs``."""
+        state = obs["observation"]
+        tool, step = state[_TOOL].astype(float), round(float(state[_ELAPSED][0]) * self.horizon)
+        if step == 0:
+            self._path = self.plan(tool, np.asarray(obs["desired_goal"], dtype=float))
+        return path_action(tool, self._path, step, self.step_length)
 
 
 #: The scripted baselines by name.
@@ -203,8 +242,7 @@ def follow_path(
     obs, _ = env.reset(seed=seed, options={"start": path[0], "goal": goal})
 
     def act(step: int, _obs: Any) -> np.ndarray:
-        release = release_at_end and step >= len(path)
-        return action_towards(base.tool_position, path[min(step + 1, len(path) - 1)], base.step_length, release)
+        return path_action(base.tool_position, path, step, base.step_length, release_at_end)
 
     trajectory = _rollout(env, obs, act)
     trajectory.tracking_error = np.linalg.norm(trajectory.tool_path[1 : len(path)] - path[1:], axis=1)

@@ -19,7 +19,7 @@ from watchdemo.core.errors import UserError
 _CONFIG_OPTIONS = (
     "algo", "timesteps", "seed", "task_weight", "task_axes", "task_clearance", "collision_penalty", "success_bonus",
     "warm_start_epochs", "relabel", "normalize",
-    "bc_epochs", "n_envs", "vec_env", "train_goals",
+    "bc_epochs", "promp_weights", "n_envs", "vec_env", "train_goals",
 )
 
 
@@ -33,10 +33,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _register_train(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "train",
-        help="train a shelf-placement policy from demos (GAIL, BC) or a baseline (PPO, scripted)",
+        help="train a shelf-placement policy from demos (GAIL, BC, ProMP) or a baseline (PPO, scripted)",
         description=(
             "Train a policy that places the cube at any shelf goal. --algo gail (default) is GAIL with a "
-            "PPO generator; bc is behaviour cloning; ppo is PPO on the dense task term alone (no demos); "
+            "PPO generator; bc is behaviour cloning; promp fits a probabilistic movement primitive to the "
+            "demos' tool paths and, in each episode, conditions it on the start and goal and follows it "
+            "(promp.json holds it); ppo is PPO on the dense task term alone (no demos); "
             "scripted saves the via-point expert as a run. The run folder gets the policy as tensors and "
             "JSON, no pickle, so loading it runs no code (policy.pt: the SB3 policy's state dict; "
             "policy.json: how to rebuild it; normalizer.json: the observation statistics), config.json "
@@ -46,7 +48,7 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--demos", help="demos folder from 'watchdemo demos build', or a built-in set: "
                         "'scripted' (via-point expert) or 'virtual' (the virtual human's true wrist paths)")
-    parser.add_argument("--algo", choices=("gail", "bc", "ppo", "scripted"), help="learner (default gail)")
+    parser.add_argument("--algo", choices=("gail", "bc", "ppo", "promp", "scripted"), help="learner (default gail)")
     parser.add_argument("--out", required=True, type=Path, help="run folder to write")
     parser.add_argument("--timesteps", type=positive_int, help="env steps of GAIL/PPO training (default 400000)")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
@@ -71,6 +73,7 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
                       help="normalise the policy's and discriminator's observations (default on)")
     more = parser.add_argument_group("other settings")
     more.add_argument("--bc-epochs", type=positive_int, help="epochs of --algo bc (default 100)")
+    more.add_argument("--promp-weights", type=positive_int, help="basis functions per axis of --algo promp (default 10)")
     more.add_argument("--n-envs", type=positive_int, help="parallel training envs (default 8)")
     more.add_argument("--vec-env", choices=("dummy", "subproc"), help="envs in this process or one process each "
                       "(default dummy: faster on a 2-core machine)")
@@ -82,7 +85,7 @@ def _train(args: argparse.Namespace) -> int:
     from watchdemo.policies.config import TrainConfig
     from watchdemo.policies.demos import load_demonstrations
     from watchdemo.policies.runs import read_run
-    from watchdemo.policies.train import train
+    from watchdemo.policies.train import DEMO_LEARNERS, train
 
     if args.resume:
         saved = read_run(args.out)
@@ -91,7 +94,7 @@ def _train(args: argparse.Namespace) -> int:
     else:
         config = TrainConfig(**{k: getattr(args, k) for k in _CONFIG_OPTIONS if getattr(args, k) is not None})
         source = args.demos
-    demos = load_demonstrations(source) if source and config.algo in ("gail", "bc") else None
+    demos = load_demonstrations(source) if source and config.algo in DEMO_LEARNERS else None
     summary = train(config, demos, args.out, resume=args.resume, timesteps=args.timesteps)
     if config.algo == "scripted":
         print(f"saved the scripted via-point expert as run {args.out}")

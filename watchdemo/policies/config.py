@@ -14,7 +14,7 @@ from typing import Any
 from watchdemo.core.errors import UserError
 
 #: Learners that ``watchdemo train --algo`` knows.
-ALGOS = ("gail", "bc", "ppo", "scripted")
+ALGOS = ("gail", "bc", "ppo", "promp", "scripted")
 
 
 @dataclasses.dataclass
@@ -23,7 +23,9 @@ class TrainConfig:
 
     Attributes:
         algo: ``gail`` (GAIL with a PPO generator), ``bc`` (behaviour cloning), ``ppo`` (PPO on the
-            task term alone, no demos) or ``scripted`` (the via-point expert; nothing is trained).
+            task term alone, no demos), ``promp`` (a ProMP of the demos' paths, conditioned on each
+            episode's start and goal; fitted to the demos as given, no relabelling) or ``scripted``
+            (the via-point expert; nothing is trained).
         timesteps: env steps of GAIL or PPO training.
         seed: seeds the networks, the envs' resets and the training goal draw's order.
         task_weight: weight of the dense task term ``-w * |cube - goal|`` (m) added to the GAIL
@@ -46,6 +48,7 @@ class TrainConfig:
         normalize: standardise the policy's observations (SB3 ``VecNormalize``, statistics first
             taken from the demos, then updated during RL) and the discriminator's inputs.
         bc_epochs: epochs of ``--algo bc`` training.
+        promp_weights: radial basis functions per axis of ``--algo promp``.
         n_envs: parallel envs collecting generator experience.
         vec_env: ``dummy`` (all envs in this process) or ``subproc`` (one process each).
         train_goals: goal set the training envs draw from (never the eval goals' draw).
@@ -75,6 +78,7 @@ class TrainConfig:
     demo_lift: float = 0.0
     normalize: bool = True
     bc_epochs: int = 100
+    promp_weights: int = 10
     n_envs: int = 8
     vec_env: str = "dummy"
     train_goals: str = "uniform:1000"
@@ -111,6 +115,8 @@ class TrainConfig:
             )
         if self.n_envs < 1 or self.bc_epochs < 1 or self.warm_start_epochs < 0:
             raise UserError("n_envs and bc_epochs must be positive, warm_start_epochs at least 0")
+        if not 2 <= self.promp_weights <= 40:
+            raise UserError(f"--promp-weights {self.promp_weights}: give 2 to 40 basis functions per axis")
 
     @property
     def round_steps(self) -> int:

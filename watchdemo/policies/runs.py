@@ -13,7 +13,9 @@ JSON (the format is :mod:`watchdemo.policies.serialization`'s). A run folder ``R
   ``normalize`` is on;
 * ``discriminator.pt``: the GAIL discriminator's state dict;
 * ``checkpoint/``: the latest checkpoint (the same files and ``progress.json``), for ``--resume``;
-* ``tb/``: TensorBoard logs; ``train.json``: how the training went (steps, seconds).
+* ``tb/``: TensorBoard logs; ``train.json``: how the training went (steps, seconds);
+* ``promp.json``, for ``promp`` runs instead of the files above: the ProMP's weight distribution
+  (:mod:`watchdemo.policies.promp`).
 
 Runs from older watchdemo versions hold ``policy.zip`` (SB3's format, which pickles) and
 ``vecnormalize.pkl`` instead; they are refused, with a pointer to ``watchdemo convert RUN``
@@ -130,6 +132,10 @@ def load_controller(run: Path, env: Any) -> Controller:
         from watchdemo.envs.controllers import via_point_controller
 
         return via_point_controller(env)
+    if config.algo == "promp":
+        from watchdemo.policies import promp
+
+        return promp.load_controller(run, env)
     refuse_pickled(run, run)
     if not (run / POLICY).is_file():
         raise UserError(f"{run} has no {POLICY} yet: finish it with 'watchdemo train --resume --out {run}'")

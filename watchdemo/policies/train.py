@@ -1,4 +1,4 @@
-"""Train a shelf-placement policy: GAIL (the paper's learner), BC, PPO on the task term, or the scripted expert.
+"""Train a shelf-placement policy: GAIL (the paper's learner), BC, PPO on the task term, a ProMP, or the scripted expert.
 
 Read :func:`train` top to bottom: make the run folder, relabel the demos, make the envs, make (or
 resume) the PPO model, optionally warm-start it by behaviour cloning, then run the chosen learner,
@@ -6,7 +6,8 @@ checkpointing as it goes. Everything is ``imitation`` and Stable-Baselines3 mach
 ``BasicRewardNet`` discriminator and a PPO generator, ``bc.BC``, ``RewardVecEnvWrapper``,
 ``VecNormalize``, SB3 callbacks. Only what goes to disk is not SB3's: runs are saved and resumed as
 tensors and JSON (:mod:`watchdemo.policies.serialization`), never pickle. The run folder's layout is
-in :mod:`watchdemo.policies.runs`.
+in :mod:`watchdemo.policies.runs`. The ProMP learner is no network: it has its own module,
+:mod:`watchdemo.policies.promp`, and :func:`train` hands it the demos.
 """
 
 from __future__ import annotations
@@ -40,6 +41,10 @@ from watchdemo.policies.augment import relabel
 from watchdemo.policies.config import TrainConfig, save_json
 from watchdemo.policies.demos import Demonstrations
 from watchdemo.policies.rewards import OutcomeTerms, TaskTermGAIL, task_reward_fn
+
+
+#: The learners that learn from demos.
+DEMO_LEARNERS = ("gail", "bc", "promp")
 
 
 def make_venv(config: TrainConfig) -> VecEnv:
@@ -170,7 +175,7 @@ def prepare_run(
         return config, done
     if (out / runs.CONFIG).exists():
         raise UserError(f"{out} is already a training run: pass --resume to continue it, or choose another --out")
-    if config.algo in ("gail", "bc") and demos is None:
+    if config.algo in DEMO_LEARNERS and demos is None:
         raise UserError(f"--algo {config.algo} learns from demos: give --demos DEMOS")
     out.mkdir(parents=True, exist_ok=True)
     source = {"source": None if demos is None else demos.source, "count": 0 if demos is None else len(demos.trajectories)}
@@ -187,7 +192,7 @@ def train(
 ) -> dict[str, Any]:
     """Train (or resume) a run into folder ``out``; return the summary also written to ``out/train.json``.
 
-    ``demos`` are needed by ``gail`` and ``bc`` (``ppo`` and ``scripted`` ignore them; a resumed
+    ``demos`` are needed by ``gail``, ``bc`` and ``promp`` (``ppo`` and ``scripted`` ignore them; a resumed
     run must get the same demos it started with). On ``resume``, ``config`` is ignored for the
     run's own, and ``timesteps`` (if given) sets a new budget.
     """
@@ -197,6 +202,13 @@ def train(
     summary: dict[str, Any] = {"algo": config.algo, "seed": config.seed}
     if config.algo == "scripted":  # the via-point expert: nothing to learn, eval runs it from the config
         summary.update(timesteps=0, seconds=0.0)
+        save_json(out / runs.SUMMARY, summary)
+        return summary
+    if config.algo == "promp":
+        from watchdemo.policies.promp import train_promp
+
+        summary.update(train_promp(config, demos.trajectories, out), timesteps=0)
+        summary["seconds"] = round(time.perf_counter() - started, 1)
         save_json(out / runs.SUMMARY, summary)
         return summary
     th.set_num_threads(1)  # small MLPs: one thread is fastest, and the machine is shared
