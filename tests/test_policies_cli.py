@@ -39,7 +39,7 @@ def test_eval_errors(tmp_path, capsys):
                                                  "--video", str(tmp_path / "v.mp4")])
 
 
-@pytest.mark.parametrize("command", ["train", "eval", "convert", "quickstart"])
+@pytest.mark.parametrize("command", ["train", "eval", "compare", "convert", "quickstart"])
 def test_help_describes_every_subcommand(command, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main([command, "--help"])

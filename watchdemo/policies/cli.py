@@ -1,4 +1,4 @@
-"""Subcommands of the policies stage: ``train``, ``eval`` and ``convert``.
+"""Subcommands of the policies stage: ``train``, ``eval``, ``compare`` and ``convert``.
 
 Nothing heavy is imported here: torch, MuJoCo and imitation load inside the handlers.
 """
@@ -24,9 +24,10 @@ _CONFIG_OPTIONS = (
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``train``, ``eval`` and ``convert`` to ``subparsers``."""
+    """Add ``train``, ``eval``, ``compare`` and ``convert`` to ``subparsers``."""
     _register_train(subparsers)
     _register_eval(subparsers)
+    _register_compare(subparsers)
     _register_convert(subparsers)
 
 
@@ -239,6 +240,46 @@ def write_plots(evaluation, folder: Path) -> list[Path]:
         errors_figure(evaluation, folder / "errors.png"),
         regions_figure(evaluation, folder / "regions.png"),
     ]
+
+
+def _register_compare(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "compare",
+        help="evaluate several runs on the same goals and print one table: success, error, collisions, DTW, path, jerk",
+        description=(
+            "Evaluate every RUN on the same goals in the same setting (as 'watchdemo eval' does each) and print "
+            "one table: success rate, median placement error, collision rate, DTW to the demos and to the "
+            "virtual person (where it made the demos), path length and jerk. Writes OUT/compare.md (the table "
+            "in Markdown), OUT/compare.png (a bar chart per figure) and OUT/compare.json (every run's summary). "
+            "Give --demos to measure every run's DTW against the same demos."
+        ),
+    )
+    parser.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folders from 'watchdemo train'")
+    add_goal_options(parser)
+    parser.add_argument("--out", type=Path, default=Path("compare"), metavar="DIR",
+                        help="folder for compare.md, compare.png and compare.json (default: ./compare)")
+    parser.add_argument("--json", action="store_true", help="print every run's summary as one JSON line, last")
+    parser.set_defaults(func=_compare)
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from watchdemo.policies.compare import compare_figure, compare_runs, markdown, text_table
+    from watchdemo.policies.rollouts import make_folder
+    from watchdemo.policies.runs import read_run
+
+    goals, label = chosen_goals(args)
+    for run in args.runs:
+        read_run(run)  # a folder that is no run fails here, before any evaluation
+    summaries = compare_runs(args.runs, goals, label, perturb=args.perturb, seed=args.seed, demos=args.demos)
+    print(text_table(summaries))
+    folder = make_folder(args.out, "--out")
+    (folder / "compare.md").write_text(markdown(summaries))
+    (folder / "compare.json").write_text(json.dumps(summaries, indent=1) + "\n")
+    written = [folder / "compare.md", compare_figure(summaries, folder / "compare.png"), folder / "compare.json"]
+    print(f"wrote {', '.join(str(path) for path in written)}")
+    if args.json:
+        print(json.dumps(summaries))
+    return 0
 
 
 def _register_convert(subparsers: argparse._SubParsersAction) -> None:
