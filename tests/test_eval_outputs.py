@@ -57,7 +57,7 @@ def test_a_goal_off_the_boards_is_refused_in_one_line(scripted_run, capsys):
     error = one_line_error(capsys, ["eval", "--policy", str(scripted_run), "--goal", "0.47,0,0.30"])
     assert "0.47,0,0.3 (--goal 0.47,0,0.30) is not on a reachable board" in error and "z 0.17 or 0.42" in error
     assert "three comma-separated" in one_line_error(capsys, ["eval", "--policy", str(scripted_run), "--goal", "0.47,0"])
-    assert "give --out" in one_line_error(capsys, ["eval", "--policy", str(scripted_run), "--goals", "between", "--videos"])
+    assert "give --out DIR" in one_line_error(capsys, ["eval", "--policy", str(scripted_run), "--goals", "between", "--videos"])
 
 
 def test_the_csv_has_a_row_per_goal_and_step_that_agrees_with_the_summary(written):

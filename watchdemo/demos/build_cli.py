@@ -1,4 +1,5 @@
-"""Subcommand ``watchdemo demos build``: recorded sessions to demonstrations the learners load."""
+"""Subcommands ``watchdemo demos build`` (recorded sessions to demonstrations the learners load) and
+``watchdemo demos export`` (a demos folder as a Minari or LeRobot dataset)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from watchdemo.core.errors import UserError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``demos`` and its subcommand ``build`` to ``subparsers``."""
+    """Add ``demos`` and its subcommands ``build`` and ``export`` to ``subparsers``."""
     demos = subparsers.add_parser(
         "demos",
         help="turn recorded sessions into demonstrations for the learners",
@@ -51,6 +52,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     build.add_argument("--no-plot", action="store_true", help="do not draw demos.png")
     build.add_argument("--json", action="store_true", help="print only the JSON line (no table, no notes)")
     build.set_defaults(func=_build)
+    export = commands.add_parser(
+        "export",
+        help="write a demos folder as a Minari or LeRobot (v2.1) dataset",
+        description=(
+            "Write every demo of a folder from 'demos build' (its replayed episode: the env's observations, "
+            "actions, dense rewards, and whether the replay placed the cube) as a dataset. minari: a Minari "
+            "dataset 'watchdemo/shelf-place/demos-v0' under DIR (read it with MINARI_DATASETS_PATH=DIR and "
+            "minari.load_dataset); lerobot: the LeRobot v2.1 layout in DIR (parquet per episode and meta/), "
+            "written with pyarrow, since the lerobot package does not install beside our torch and gymnasium."
+        ),
+    )
+    export.add_argument("demos", type=Path, metavar="DEMOS", help="demos folder from 'watchdemo demos build'")
+    export.add_argument("--format", required=True, choices=("minari", "lerobot"), help="dataset format")
+    export.add_argument("--out", required=True, type=Path, metavar="DIR", help="folder to write the dataset into")
+    export.set_defaults(func=_export)
 
 
 def _missing(parser: argparse.ArgumentParser) -> int:
@@ -87,4 +103,16 @@ def _build(args: argparse.Namespace) -> int:
         print(summary_table(demo_set))
         print(f"wrote {args.out}/ (trajectories/, demos.json{'' if args.no_plot else ', demos.png'})", file=sys.stderr)
     print(json.dumps(demo_set.summary()))
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from watchdemo.demos.dataset import load_demos
+    from watchdemo.demos.export import Episode, export
+
+    demo_set = load_demos(args.demos)
+    episodes = [Episode.from_flat(t.obs, t.acts, d["replay_success"]) for t, d in zip(demo_set.trajectories, demo_set.demos)]
+    where = export(episodes, args.format, args.out, "demos", 1.0 / demo_set.manifest["env"]["dt"],
+                   f"watchdemo demos from {args.demos}")
+    print(f"wrote {len(episodes)} demos as a {args.format} dataset: {where}")
     return 0

@@ -3,10 +3,13 @@
 The Dict observation has ``achieved_goal`` (the cube's centre), ``desired_goal`` (the goal) and
 ``observation``, the concatenation of :data:`OBSERVATION_PARTS`. Learners see it flattened by
 ``gymnasium.wrappers.FlattenObservation``, which orders the Dict's keys by name; :func:`flat_names`
-and :func:`flat_slice` give that layout, so no other module counts columns.
+and :func:`flat_slice` give that layout, and :func:`join_flat` and :func:`split_flat` go between
+the two forms, so no other module counts columns.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 #: The parts of the ``observation`` vector, in order, with their sizes.
 OBSERVATION_PARTS: tuple[tuple[str, int], ...] = (
@@ -56,3 +59,22 @@ def flat_names() -> tuple[str, ...]:
     for part, size in _flat_parts():
         names.extend([part] if size == 1 else [f"{part}_{axis}" for axis in "xyz"[:size]])
     return tuple(names)
+
+
+def _key_sizes() -> list[tuple[str, int]]:
+    """(key, size) of the Dict observation's parts in FlattenObservation's (sorted keys) order."""
+    return [(key, OBSERVATION_SIZE if key == "observation" else 3) for key in sorted((*GOAL_KEYS, "observation"))]
+
+
+def join_flat(obs: dict) -> np.ndarray:
+    """Dict observations (each part ``(..., size)``) as flattened ones ``(..., 17)``, as learners see them."""
+    return np.concatenate([np.asarray(obs[key]) for key, _ in _key_sizes()], axis=-1)
+
+
+def split_flat(flat: np.ndarray) -> dict[str, np.ndarray]:
+    """Flattened observations ``(..., 17)`` back into the Dict's parts, the inverse of :func:`join_flat`."""
+    parts, start = {}, 0
+    for key, size in _key_sizes():
+        parts[key] = np.asarray(flat)[..., start : start + size]
+        start += size
+    return parts

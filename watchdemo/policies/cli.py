@@ -167,6 +167,9 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
     output.add_argument("--out", type=Path, metavar="DIR", help="folder for every episode: trajectories.csv, "
                         "trajectories.mcap and summary.json")
     output.add_argument("--videos", action="store_true", help="with --out: one GIF per goal, DIR/videos/goal_NNN.gif")
+    output.add_argument("--export", action="append", default=[], choices=("minari", "lerobot"),
+                        help="with --out: the episodes also as a Minari dataset (DIR/minari) or in the LeRobot v2.1 "
+                        "layout (DIR/lerobot); repeatable")
     output.add_argument("--plots", type=Path, help="folder for paths.png (demos red, policy green), errors.png "
                         "and regions.png (success by region of the shelf)")
     output.add_argument("--video", type=Path, help="GIF of the policy placing cubes on the first 4 goals")
@@ -177,8 +180,8 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
 def _eval(args: argparse.Namespace) -> int:
     if args.video is not None or args.videos:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo loads: render offscreen
-    if args.videos and args.out is None:
-        raise UserError("--videos writes into the --out folder: give --out DIR")
+    if (args.videos or args.export) and args.out is None:
+        raise UserError("--videos and --export write into the --out folder: give --out DIR")
     from watchdemo.policies.evaluate import evaluate
 
     goals, label = chosen_goals(args)  # a bad goal fails here, before any loading
@@ -186,10 +189,12 @@ def _eval(args: argparse.Namespace) -> int:
     summary = evaluation.summary()
     print(format_summary(summary))
     if args.out is not None:
-        from watchdemo.policies.rollouts import write_rollouts
+        from watchdemo.policies.rollouts import export_rollouts, write_rollouts
 
         for path in write_rollouts(evaluation, args.out):
             print(f"wrote {path}")
+        for fmt in dict.fromkeys(args.export):
+            print(f"wrote {export_rollouts(evaluation, fmt, args.out)}")
     if args.plots is not None:
         for path in write_plots(evaluation, args.plots):
             print(f"wrote {path}")

@@ -10,6 +10,8 @@
   :data:`TOPIC_EPISODES` at its start; written with the sessions' MCAP writer, so its
   metadata (run, goals, setting) is in the ``session`` record.
 * ``summary.json``: the summary ``eval --json`` prints, and each goal's figures.
+* with ``--export minari`` or ``lerobot``, the episodes as that dataset in ``DIR/minari`` or
+  ``DIR/lerobot`` (:mod:`watchdemo.demos.export`).
 """
 
 from __future__ import annotations
@@ -130,6 +132,15 @@ def write_rollouts(evaluation: Any, folder: Path) -> list[Path]:
     (folder / SUMMARY_JSON).write_text(json.dumps(summary, indent=1, default=_plain) + "\n")
     return [write_csv(evaluation, folder / TRAJECTORIES_CSV), write_mcap(evaluation, folder / TRAJECTORIES_MCAP),
             folder / SUMMARY_JSON]
+
+
+def export_rollouts(evaluation: Any, fmt: str, folder: Path) -> Path:
+    """Write the evaluation's episodes as a ``minari`` or ``lerobot`` dataset into ``folder/FORMAT``; return where."""
+    from watchdemo.demos.export import Episode, export
+
+    episodes = [Episode(r.episode.obs, r.episode.acts, r.success) for r in evaluation.results]
+    description = f"watchdemo eval of {evaluation.run} on {evaluation.goals}{' (perturbed)' if evaluation.perturb else ''}"
+    return export(episodes, fmt, Path(folder) / fmt, "eval", 1.0 / evaluation.dt, description)
 
 
 def _plain(value: Any) -> Any:
