@@ -208,8 +208,14 @@ def save_demos(demo_set: DemoSet, out_dir: str | os.PathLike, plot: bool = True)
 
 
 def load_demos(out_dir: str | os.PathLike) -> DemoSet:
-    """Read a folder written by :func:`build_demos`."""
+    """Read a folder written by :func:`build_demos`.
+
+    The trajectories come back without their step infos: ``imitation`` stores those as jsonpickle
+    strings and decodes them when a learner flattens the demos, and decoding jsonpickle builds
+    whatever objects the text names, which is running code from the file. Nothing here needs them.
+    """
     from imitation.data import serialize
+    from imitation.data.types import TrajectoryWithRew
 
     out = Path(out_dir)
     manifest_path = out / MANIFEST
@@ -218,7 +224,10 @@ def load_demos(out_dir: str | os.PathLike) -> DemoSet:
     manifest = json.loads(manifest_path.read_text())
     if manifest.get("format") != FORMAT:
         raise UserError(f"{manifest_path}: unknown format {manifest.get('format')!r}, expected {FORMAT!r}")
-    trajectories = list(serialize.load_with_rewards(out / TRAJECTORIES))
+    trajectories = [  # each field read as arrays; the infos, never decoded, are left behind
+        TrajectoryWithRew(obs=t.obs, acts=t.acts, infos=None, terminal=t.terminal, rews=t.rews)
+        for t in serialize.load_with_rewards(out / TRAJECTORIES)
+    ]
     if len(trajectories) != len(manifest["demos"]):
         raise UserError(f"{out}: {len(trajectories)} trajectories but {len(manifest['demos'])} demos in {MANIFEST}")
     return DemoSet(trajectories, manifest)
