@@ -21,8 +21,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from watchdemo.core.errors import UserError
 from watchdemo.envs.observation import observation_slice
 
@@ -96,11 +94,11 @@ def write_csv(evaluation: Any, path: Path) -> Path:
             tail = ("" if result.release_step is None else result.release_step, int(result.success),
                     f"{result.placement_error:.6f}", int(result.collision))
             for step, (tool, cube) in enumerate(zip(episode.tool_path, episode.obs["achieved_goal"])):
-                action = episode.acts[step] if step < len(episode.acts) else [""] * 4
+                action = [f"{v:.6f}" for v in episode.acts[step]] if step < len(episode.acts) else [""] * 4
                 writer.writerow((
                     index, step, f"{step * evaluation.dt:.3f}", *(f"{v:.6f}" for v in result.goal),
                     *(f"{v:.6f}" for v in tool), *(f"{v:.6f}" for v in cube),
-                    *(v if v == "" else f"{v:.6f}" for v in action), int(released[step]), *tail,
+                    *action, int(released[step]), *tail,
                 ))
     return Path(path)
 
@@ -117,8 +115,8 @@ def write_mcap(evaluation: Any, path: Path) -> Path:
     with SessionWriter(path, metadata) as writer:
         start_ns = 0
         for index, result in enumerate(evaluation.results):
-            writer.write_json(TOPIC_EPISODES, EPISODE_SCHEMA_NAME, EPISODE_SCHEMA, start_ns,
-                              {key: value for key, value in outcome(index, result).items() if key in EPISODE_SCHEMA["properties"]})
+            summary = {key: value for key, value in outcome(index, result).items() if key in EPISODE_SCHEMA["properties"]}
+            writer.write_json(TOPIC_EPISODES, EPISODE_SCHEMA_NAME, EPISODE_SCHEMA, start_ns, summary)
             for t_ns, scene in episode_scenes(index, count, result, start_ns, evaluation.dt):
                 writer.write_protobuf(TOPIC_SCENE, t_ns, scene)
             start_ns += round((len(result.episode.tool_path) + GAP_STEPS) * evaluation.dt * 1e9)
@@ -129,7 +127,7 @@ def write_rollouts(evaluation: Any, folder: Path) -> list[Path]:
     """Write ``trajectories.csv``, ``trajectories.mcap`` and ``summary.json`` into ``folder``; return their paths."""
     folder = make_folder(folder, "--out")
     summary = {**evaluation.summary(), "episodes": [outcome(i, r) for i, r in enumerate(evaluation.results)]}
-    (folder / SUMMARY_JSON).write_text(json.dumps(summary, indent=1, default=_plain) + "\n")
+    (folder / SUMMARY_JSON).write_text(json.dumps(summary, indent=1) + "\n")
     return [write_csv(evaluation, folder / TRAJECTORIES_CSV), write_mcap(evaluation, folder / TRAJECTORIES_MCAP),
             folder / SUMMARY_JSON]
 
@@ -141,10 +139,3 @@ def export_rollouts(evaluation: Any, fmt: str, folder: Path) -> Path:
     episodes = [Episode(r.episode.obs, r.episode.acts, r.success) for r in evaluation.results]
     description = f"watchdemo eval of {evaluation.run} on {evaluation.goals}{' (perturbed)' if evaluation.perturb else ''}"
     return export(episodes, fmt, Path(folder) / fmt, "eval", 1.0 / evaluation.dt, description)
-
-
-def _plain(value: Any) -> Any:
-    """numpy scalars as Python numbers, for JSON."""
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
