@@ -49,7 +49,12 @@ import numpy as np
 from mcap.reader import make_reader
 
 from watchdemo.record import protocol
-from watchdemo.record.session_io import TOPIC_AUDIO_RAW, TOPIC_IMU_RAW, TOPIC_STATUS, iter_messages
+from watchdemo.record.session_io import (
+    TOPIC_AUDIO_RAW,
+    TOPIC_IMU_RAW,
+    TOPIC_STATUS,
+    iter_messages,
+)
 
 RESULTS = Path(__file__).parent / "results" / "fuzz_recorder.json"
 IMU, AUDIO = "imu", "audio"

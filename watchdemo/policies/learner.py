@@ -41,10 +41,12 @@ class Learner:
 
     Attributes:
         needs_demos: whether it learns from demos (``train`` refuses to start without them).
+        relabels_demos: whether it gets the demos relabelled (``TrainConfig.relabel``) or as recorded.
         resumable: whether ``--resume`` continues it from a checkpoint.
     """
 
     needs_demos = False
+    relabels_demos = True
     resumable = False
 
     def __init__(self, config: TrainConfig, out: Path) -> None:

@@ -15,6 +15,8 @@ JSON (the format is :mod:`watchdemo.policies.serialization`'s). A run folder ``R
 * ``checkpoint/``: the latest checkpoint (the same files and ``progress.json``), for ``--resume``;
   it is taken between rounds and replaced whole, so a kill leaves the previous one intact;
 * ``tb/``: TensorBoard logs; ``train.json``: how the training went (steps, seconds).
+* ``promp.json``, for ``promp`` runs instead of the policy files above: the ProMP's weight
+  distribution (:mod:`watchdemo.policies.promp`).
 
 Every file is written atomically (:mod:`watchdemo.core.files`): a kill leaves the old file or the
 new one, never half of one.
@@ -138,6 +140,10 @@ def load_controller(run: Path, env: Any) -> Controller:
         from watchdemo.envs.controllers import via_point_controller
 
         return via_point_controller(env)
+    if config.algo == "promp":
+        from watchdemo.policies import promp
+
+        return promp.load_controller(run, env)
     refuse_pickled(run, run)
     if not (run / POLICY).is_file():
         raise UserError(f"{run} has no {POLICY} yet: finish it with 'watchdemo train --resume --out {run}'")

@@ -1,4 +1,4 @@
-"""Train a shelf-placement policy: GAIL (the paper's learner), BC, PPO on the task term, or the scripted expert.
+"""Train a shelf-placement policy: GAIL (the paper's learner), BC, PPO on the task term, a ProMP, or the scripted expert.
 
 Read :func:`train` top to bottom: make (or reopen) the run folder, relabel the demos, hand them to
 the chosen learner (one module each, over :class:`watchdemo.policies.learner.Learner`), write how
@@ -21,10 +21,11 @@ from watchdemo.policies.demos import Demonstrations
 from watchdemo.policies.gail import GAIL
 from watchdemo.policies.learner import Learner
 from watchdemo.policies.ppo import PPO
+from watchdemo.policies.promp import ProMPLearner
 from watchdemo.policies.scripted import Scripted
 
 #: The learners, by ``--algo`` name.
-LEARNERS: dict[str, type[Learner]] = {"gail": GAIL, "bc": BC, "ppo": PPO, "scripted": Scripted}
+LEARNERS: dict[str, type[Learner]] = {"gail": GAIL, "bc": BC, "ppo": PPO, "promp": ProMPLearner, "scripted": Scripted}
 
 
 def prepare_run(
@@ -85,7 +86,9 @@ def train(
         atomic_write_json(out / runs.SUMMARY, summary)
         return summary
     # Demos given to a learner that does not imitate still start its observation statistics.
-    trajectories = relabel(demos.trajectories, config.relabel, config.demo_lift) if demos is not None else []
+    trajectories = [] if demos is None else demos.trajectories
+    if learner.relabels_demos:
+        trajectories = relabel(trajectories, config.relabel, config.demo_lift)
     summary["demos_used"] = len(trajectories)
     figures = learner.fit(trajectories, done)
     seconds = time.perf_counter() - started

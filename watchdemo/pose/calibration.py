@@ -31,7 +31,13 @@ import dataclasses
 import numpy as np
 
 from watchdemo.core.errors import UserError
-from watchdemo.core.rotations import heading, mean_quaternion, quat_normalize, quat_to_matrix, rot_z
+from watchdemo.core.rotations import (
+    heading,
+    mean_quaternion,
+    quat_normalize,
+    quat_to_matrix,
+    rot_z,
+)
 from watchdemo.pose.holds import Stillness, still_holds
 from watchdemo.record.protocol import (
     CAL_QUAT,

@@ -17,9 +17,9 @@ Running again replaces the ``/pose`` channels of an earlier run.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm

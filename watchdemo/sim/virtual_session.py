@@ -17,11 +17,17 @@ from typing import Any
 
 import numpy as np
 
+from watchdemo.core.errors import UserError, one_line
 from watchdemo.core.files import atomic_path
 from watchdemo.core.placement import DEFAULT_PLACEMENT, Placement
 from watchdemo.core.rotations import matrix_to_quat
-from watchdemo.core.errors import UserError, one_line
-from watchdemo.record.protocol import CAL_QUAT, CLOCK, CONVENTIONS, IMU_INDEX, watch_time_s
+from watchdemo.record.protocol import (
+    CAL_QUAT,
+    CLOCK,
+    CONVENTIONS,
+    IMU_INDEX,
+    watch_time_s,
+)
 from watchdemo.sim.sensors import (
     MIRROR,
     UNCALIBRATED_FORWARD,

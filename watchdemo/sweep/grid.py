@@ -2,7 +2,8 @@
 
 A :class:`Task` is one training run (a learner or ablation variant, a seed, its demos, its budget)
 and the evaluation settings it is scored in. :func:`build_grid` crosses the sweep's options and
-drops what a learner ignores: ``scripted`` trains nothing (one seed, no demos, no budget), ``bc``
+drops what a learner ignores: ``scripted`` trains nothing (one seed, no demos, no budget), ``promp``
+is the same whatever the seed (one seed, no budget), ``bc``
 takes no env steps (no budget), ``ppo`` learns from no demos; so no run is trained twice. Each task
 has a readable :attr:`Task.id` that ends in a hash of everything that decides its result (the full
 :class:`TrainConfig`, the demos' SHA-256, the settings), so a re-run finds its finished tasks and a
@@ -19,6 +20,7 @@ from typing import Any
 
 from watchdemo.core.errors import UserError
 from watchdemo.policies.config import TrainConfig
+from watchdemo.policies.train import LEARNERS
 
 #: Learner or variant name -> TrainConfig settings. The four learners, then the ablations of
 #: ``experiments/learning_task.py``: "gail" is the default configuration, each "gail-no-*" switches
@@ -27,6 +29,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "gail": {},
     "bc": {"algo": "bc"},
     "ppo": {"algo": "ppo"},
+    "promp": {"algo": "promp"},
     "scripted": {"algo": "scripted"},
     "gail-no-task-term": {"task_weight": 0.0},
     "gail-task-xy": {"task_axes": "xy"},
@@ -45,8 +48,11 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "bc-no-relabel": {"algo": "bc", "relabel": "none"},
 }
 #: Learners that learn from demos, and those that take env steps (the rest ignore a budget).
-USES_DEMOS = ("gail", "bc")
-USES_TIMESTEPS = ("gail", "ppo")
+USES_DEMOS = tuple(name for name, learner in LEARNERS.items() if learner.needs_demos)
+#: Learners that train for a budget of env steps (the ones a checkpoint resumes).
+USES_TIMESTEPS = tuple(name for name, learner in LEARNERS.items() if learner.resumable)
+#: Learners that give the same run whatever the seed: trained with the first seed only.
+DETERMINISTIC = ("promp", "scripted")
 #: TrainConfig fields that have their own sweep option, so ``--set`` may not touch them.
 OWN_OPTIONS = ("algo", "seed", "timesteps")
 
@@ -160,7 +166,7 @@ def build_grid(
             raise UserError(f"{variant} learns from demos: give --demos DEMOS")
         for source, digest in demos.items() if algo in USES_DEMOS else [(None, None)]:
             for budget in timesteps if algo in USES_TIMESTEPS else [None]:
-                for seed in seeds if algo != "scripted" else seeds[:1]:
+                for seed in seeds if algo not in DETERMINISTIC else seeds[:1]:
                     task = Task(variant, seed, budget, source, digest, settings, fixed)
                     task.config()  # a config TrainConfig refuses is a UserError now, not in a worker
                     tasks[task] = None
