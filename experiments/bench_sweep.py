@@ -8,7 +8,7 @@ instance (one task per CPU; its time includes starting Ray and the workers' impo
 prints and writes the two wall times, their ratio and whether every task's rows are identical
 (timing fields aside) to ``experiments/results/bench_sweep.json``.
 
-    python experiments/bench_sweep.py [--timesteps 7200]
+    python experiments/bench_sweep.py [--timesteps 9600]
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from pathlib import Path
 RESULTS = Path(__file__).with_name("results")
 ALGOS = ["gail", "bc", "ppo"]
 SEEDS = ["0", "1"]
-TINY = ["n_envs=2", "n_steps=120", "batch_size=120", "bc_epochs=60", "warm_start_epochs=10"]
+TINY = ["n_envs=2", "n_steps=120", "batch_size=120", "bc_epochs=100", "warm_start_epochs=10"]
 GOALS = ["--goals", "between", "--perturb", "both"]
 
 
@@ -52,7 +52,7 @@ def timed(command: list[str]) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--timesteps", type=int, default=7200, help="GAIL/PPO budget per task (default 7200)")
+    parser.add_argument("--timesteps", type=int, default=9600, help="GAIL/PPO budget per task (default 9600)")
     parser.add_argument("--one-by-one", type=Path, metavar="DIR", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one_by_one:
