@@ -54,8 +54,8 @@ class Report:
 def connect(address: str | None, log: TextIO) -> Iterator[None]:
     """Join the Ray cluster at ``address``, or (None) start Ray on this machine; shut it down after.
 
-    Locally Ray takes every CPU of the machine and starts its dashboard only where ``ray[default]``
-    is installed. Workers' output stays in Ray's log files, so the driver prints one line per task.
+    Locally Ray takes every CPU of the machine, runs its workers at normal priority and starts its
+    dashboard only where ``ray[default]`` is installed. Workers' output stays in Ray's log files, so the driver prints one line per task.
 
     Raises:
         UserError: no cluster answers at ``address``.
@@ -63,6 +63,11 @@ def connect(address: str | None, log: TextIO) -> Iterator[None]:
     import ray
 
     quiet = {"log_to_driver": False, "logging_level": logging.WARNING}
+    if not address:
+        # Ray runs its workers at niceness 15, so on a busy machine a sweep would crawl behind every
+        # other program; its tasks are the work itself, so they get the priority one run on its own
+        # has (as Ray's job manager does for jobs). RAY_worker_niceness set by the user wins.
+        os.environ.setdefault("RAY_worker_niceness", "0")
     try:
         context = ray.init(address=address, **quiet) if address else ray.init(address="local", include_dashboard=None, **quiet)
     except ConnectionError as error:
