@@ -57,11 +57,11 @@ def _sweep(args: argparse.Namespace) -> int:
     from watchdemo.policies.config import TrainConfig
     from watchdemo.policies.demos import load_demonstrations
     from watchdemo.sweep.engine import RESULTS, run_sweep
-    from watchdemo.sweep.grid import USES_DEMOS, VARIANTS, build_grid, evaluation_settings, parse_overrides
+    from watchdemo.sweep.grid import USES_DEMOS, algo_of, build_grid, evaluation_settings, parse_overrides
 
     settings = evaluation_settings(args.goals, args.perturb)
     overrides = parse_overrides(args.overrides)
-    learns_from_demos = any(VARIANTS[name].get("algo", "gail") in USES_DEMOS for name in args.algos)
+    learns_from_demos = any(algo_of(name) in USES_DEMOS for name in args.algos)
     sources = dict.fromkeys(args.demos or []) if learns_from_demos else {}
     demos = {source: load_demonstrations(source) for source in sources}
     tasks = build_grid(args.algos, args.seeds, {s: d.digest for s, d in demos.items()},

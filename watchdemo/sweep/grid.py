@@ -54,6 +54,11 @@ OWN_OPTIONS = ("algo", "seed", "timesteps")
 Setting = tuple[str, bool]
 
 
+def algo_of(variant: str) -> str:
+    """The learner a variant trains (``gail`` unless its settings name another)."""
+    return VARIANTS[variant].get("algo", "gail")
+
+
 @dataclasses.dataclass(frozen=True)
 class Task:
     """One training run of a sweep and the settings it is evaluated in."""
@@ -155,7 +160,7 @@ def build_grid(
     fixed = tuple(sorted((overrides or {}).items()))
     tasks: dict[Task, None] = {}
     for variant in variants:
-        algo = VARIANTS[variant].get("algo", "gail")
+        algo = algo_of(variant)
         if algo in USES_DEMOS and not demos:
             raise UserError(f"{variant} learns from demos: give --demos DEMOS")
         for source, digest in demos.items() if algo in USES_DEMOS else [(None, None)]:
