@@ -24,7 +24,8 @@ from watchdemo.sweep.grid import build_grid, evaluation_settings, parse_override
 from watchdemo.sweep.table import aggregate
 from watchdemo.sweep.task import run_task, without_timing
 
-TINY = ["n_envs=2", "n_steps=40", "batch_size=40", "bc_epochs=10"]
+# BC trains long enough (200 epochs, some seconds) that the scripted task surely finishes first.
+TINY = ["n_envs=2", "n_steps=40", "batch_size=40", "bc_epochs=200"]
 SWEEP = [sys.executable, "-m", "watchdemo.cli", "sweep", "--goals", "between", "--perturb", "no", "--json"]
 TWO_TASKS = [*SWEEP, "--demos", "scripted", "--algos", "scripted", "bc", "--set", *TINY]
 
