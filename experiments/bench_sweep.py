@@ -6,7 +6,9 @@ first one after another in one process (this script with ``--one-by-one``, as
 ``experiments/learning_task.py`` used to run them), then as ``watchdemo sweep`` on a local Ray
 instance (one task per CPU; its time includes starting Ray and the workers' imports). The script
 prints and writes the two wall times, their ratio and whether every task's rows are identical
-(timing fields aside) to ``experiments/results/bench_sweep.json``.
+(timing fields aside) to ``experiments/results/bench_sweep.json``, with what the machine had to
+give: the load average, and how much faster two processes get a fixed loop done than one, before
+and after (2.0 on two free cores; the machine is shared, so often less).
 
     python experiments/bench_sweep.py [--timesteps 9600]
 """
@@ -43,6 +45,25 @@ def one_by_one(out: Path, timesteps: int) -> None:
         save_json(out / f"{task.id}.json", run_task(task, demos if task.demos else None)["record"])
 
 
+def spin(count: int = 5_000_000) -> float:
+    """Seconds of a fixed pure-Python loop."""
+    started = time.perf_counter()
+    total = 0
+    for i in range(count):
+        total += i * i
+    return time.perf_counter() - started
+
+
+def two_process_speedup() -> float:
+    """How much more work two processes get done than one right now (2.0 on two idle cores)."""
+    from multiprocessing import Pool
+
+    alone = spin()
+    with Pool(2) as pool:
+        together = max(pool.map(spin, [5_000_000] * 2))
+    return 2 * alone / together
+
+
 def timed(command: list[str]) -> float:
     """Run ``command`` (its output thrown away); return its wall time in seconds."""
     started = time.perf_counter()
@@ -60,7 +81,7 @@ def main() -> None:
         return
     from watchdemo.sweep.task import without_timing
 
-    load_before = os.getloadavg()[0]
+    load_before, capacity_before = os.getloadavg()[0], two_process_speedup()
     with tempfile.TemporaryDirectory() as folder:
         sequential_out, sweep_out = Path(folder) / "one_by_one", Path(folder) / "sweep"
         sequential_out.mkdir()
@@ -83,6 +104,7 @@ def main() -> None:
         "ray": ray.__version__,
         "load_average_before": round(load_before, 2),
         "load_average_after": round(os.getloadavg()[0], 2),
+        "two_process_speedup_before_after": [round(capacity_before, 2), round(two_process_speedup(), 2)],
         "sequential_seconds": round(sequential, 1),
         "sweep_seconds": round(swept, 1),
         "ratio": round(swept / sequential, 3),
