@@ -9,6 +9,10 @@ flushed, which bounds what a SIGKILL can lose (see :mod:`watchdemo.record.sessio
 
 A file that can no longer be written (the disk is full) stops the recorder with a
 :class:`UserError`: the file is closed as it stands and keeps what was flushed, as after a kill.
+
+A :class:`Listener` (``watchdemo live``) sees every datagram the recorder writes, as it writes it,
+and gets a tick every ``tick_s`` in the same loop; it may add channels of its own with
+:meth:`Recorder.write_json`. The recording itself is the same with or without one.
 """
 
 from __future__ import annotations
@@ -23,7 +27,9 @@ import socket
 import sys
 import threading
 import time
-from typing import Any, Callable, Iterator, Mapping, Sequence, TextIO
+from typing import Any, Callable, Iterator, Mapping, Protocol, Sequence, TextIO
+
+import numpy as np
 
 from watchdemo import __version__
 from watchdemo.core.errors import UserError
@@ -90,6 +96,22 @@ class RecorderStatus:
         return "  ".join(parts)
 
 
+class Listener(Protocol):
+    """What consumes the stream live, in the recorder's loop (see the module docstring)."""
+
+    #: Seconds between :meth:`on_tick` calls (the loop waits no longer than this for a datagram).
+    tick_s: float
+
+    def on_imu(self, receive_ns: int, fields: np.ndarray) -> None:
+        """An accepted IMU datagram's 28 fields ``(28,)`` float32, received at ``receive_ns``."""
+
+    def on_audio(self, receive_ns: int, samples: np.ndarray) -> None:
+        """An accepted audio datagram's int16 samples, received at ``receive_ns``."""
+
+    def on_tick(self, now_ns: int) -> None:
+        """Called every ``tick_s`` or so, datagrams or not (a stalled stream still ticks)."""
+
+
 class Recorder:
     """Listen for the watch's datagrams and write them to ``out``.
 
@@ -105,6 +127,7 @@ class Recorder:
         flush_interval_s: how often counters are written and the file flushed.
         allow: the only sources to take datagrams from; empty (the default): pair with the first
             source that sends a valid datagram (see :mod:`watchdemo.record.pairing`).
+        listener: sees every written datagram and a tick every ``listener.tick_s`` (``watchdemo live``).
     """
 
     def __init__(
@@ -117,7 +140,9 @@ class Recorder:
         audio_port: int | None = None,
         flush_interval_s: float = 0.5,
         allow: Sequence[Allowed] = (),
+        listener: Listener | None = None,
     ):
+        self.listener = listener
         self._selector = selectors.DefaultSelector()
         self._imu_socket = _bind_udp(host, port, "IMU")
         self._selector.register(self._imu_socket, selectors.EVENT_READ, self._on_imu)
@@ -198,14 +223,19 @@ class Recorder:
         """
         deadline = None if duration_s is None else self._start + duration_s
         next_flush = time.monotonic() + self.flush_interval_s
+        tick_s = 0.1 if self.listener is None else min(self.listener.tick_s, 0.1)
+        next_tick = time.monotonic() + tick_s
         try:
             while not (stop is not None and stop.is_set()):
                 now = time.monotonic()
                 if deadline is not None and now >= deadline:
                     break
-                wake = next_flush if deadline is None else min(next_flush, deadline)
+                wake = min(next_flush, next_tick) if deadline is None else min(next_flush, next_tick, deadline)
                 for key, _ in self._selector.select(timeout=max(0.0, min(wake - now, 0.1))):
                     key.data(key.fileobj)
+                if self.listener is not None and time.monotonic() >= next_tick:
+                    next_tick = max(next_tick + tick_s, time.monotonic())
+                    self.listener.on_tick(time.time_ns())
                 if time.monotonic() >= next_flush:
                     next_flush += self.flush_interval_s
                     status = self._checkpoint()
@@ -237,6 +267,10 @@ class Recorder:
             finally:
                 self._close_sockets()
         return status
+
+    def write_json(self, topic: str, schema_name: str, schema: Mapping[str, Any], log_time_ns: int, obj: Any) -> None:
+        """Add a JSON message on a channel of the caller's own (a :class:`Listener`'s ``/pose/...``)."""
+        self._writer.write_json(topic, schema_name, schema, log_time_ns, obj)
 
     def _write_failed(self, error: OSError) -> UserError:
         """Close the file as it stands (no more writes: what was flushed stays readable) and say so in one line."""
@@ -287,6 +321,8 @@ class Recorder:
                 self._clock_backwards += 1
             self._last_clock_s = clock_s
             self._calibrated = protocol.is_calibrated(sample)
+            if self.listener is not None:
+                self.listener.on_imu(receive_ns, np.array(sample, dtype=np.float32))
 
     def _on_audio(self, sock: socket.socket) -> None:
         for datagram, source in _drain(sock):
@@ -300,6 +336,8 @@ class Recorder:
             self._pairing.pair("audio", source)
             self._writer.write_raw(sio.TOPIC_AUDIO_RAW, receive_ns, datagram, sio.AUDIO_RAW_ENCODING)
             self._audio_datagrams += 1
+            if self.listener is not None:
+                self.listener.on_audio(receive_ns, protocol.decode_audio(datagram))
 
 
 class StatusPrinter:
