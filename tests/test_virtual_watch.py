@@ -14,7 +14,8 @@ from watchdemo.envs.goals import goal_set
 from watchdemo.record import protocol
 from watchdemo.record.session_io import read_session
 from watchdemo.sim.virtual_session import make_session
-from watchdemo.sim.virtual_watch import stream_session, tone
+from watchdemo.sim.speech import speech_track
+from watchdemo.sim.virtual_watch import stream_session
 
 WATCHDEMO = [sys.executable, "-m", "watchdemo.cli"]
 
@@ -56,13 +57,23 @@ def test_loss_withholds_a_seeded_fraction(tmp_path, random_session):
     np.testing.assert_array_equal(again.dropped_mask, report.dropped_mask)
 
 
-def test_audio_stream_is_a_continuous_tone(tmp_path, random_session):
+def test_audio_stream_carries_the_microphone_track_sample_for_sample(tmp_path, random_session):
+    track = speech_track([], 3.0, snr_db=20, seed=4)
+    rec = RecorderThread(tmp_path / "s.mcap", audio=True)
+    report = stream_session(random_session, rec.recorder.imu_address, speed=8, audio_to=rec.recorder.audio_address, audio=track)
+    data = rec.stop()
+    assert report.audio_sent == -(-len(track) // 1024)
+    np.testing.assert_array_equal(data.audio[: len(track)], track)
+    assert not data.audio[len(track) :].any()  # the last datagram is padded with silence
+
+
+def test_audio_defaults_to_room_noise_as_long_as_the_session(tmp_path, random_session):
     rec = RecorderThread(tmp_path / "s.mcap", audio=True)
     report = stream_session(random_session, rec.recorder.imu_address, speed=8, audio_to=rec.recorder.audio_address)
     data = rec.stop()
     seconds = random_session.send_time_s[-1]
-    assert report.audio_sent == pytest.approx(seconds * protocol.AUDIO_SAMPLE_RATE_HZ / 1024, abs=2)
-    np.testing.assert_array_equal(data.audio, tone(report.audio_sent * 1024))
+    assert report.audio_sent == pytest.approx(seconds * protocol.AUDIO_SAMPLE_RATE_HZ / 1024, abs=1)
+    np.testing.assert_array_equal(data.audio[: int(seconds * protocol.AUDIO_SAMPLE_RATE_HZ)], speech_track([], seconds))
 
 
 def test_watch_cli_shelf_demo_into_record_cli_with_truth(tmp_path, free_udp_port):

@@ -19,6 +19,7 @@ from watchdemo.core.cli_options import (
 from watchdemo.core.errors import UserError
 from watchdemo.record.cli import APP_VERSION_OPTION
 from watchdemo.record.protocol import AUDIO_PORT, IMU_PORT
+from watchdemo.sim.speech import NOISE_KINDS, VOICES
 
 
 def host_port(text: str) -> tuple[str, int]:
@@ -27,6 +28,21 @@ def host_port(text: str) -> tuple[str, int]:
     if not colon or not host or not port.isdigit() or not 0 < int(port) <= 65535:
         raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT, e.g. 127.0.0.1:{IMU_PORT}")
     return host, int(port)
+
+
+def said(text: str) -> list[tuple[float, str]]:
+    """argparse type: ``T:PHRASE,T:PHRASE``, e.g. ``2.0:stop,5.5:follow me`` (seconds from the stream's start)."""
+    phrases = []
+    for item in text.split(","):
+        t, colon, phrase = item.partition(":")
+        try:
+            seconds = float(t)
+        except ValueError:
+            seconds = -1.0
+        if not colon or not phrase.strip() or not seconds >= 0.0:
+            raise argparse.ArgumentTypeError(f"{item!r} is not SECONDS:PHRASE, e.g. 2.0:stop,5.5:follow me")
+        phrases.append((seconds, phrase.strip()))
+    return phrases
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -70,9 +86,21 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
                         help="play K times faster than real time (default: %(default)s)")
     parser.add_argument("--truth", type=Path, default=None, metavar="FILE.npz",
                         help="write the true arm trajectory (shoulder, elbow, wrist, orientations, times) here")
-    parser.add_argument("--audio", action="store_true", help="also stream a quiet tone to the audio port")
+    parser.add_argument("--audio", action="store_true",
+                        help="also stream the microphone to the audio port: room noise, and what --say says")
     parser.add_argument("--audio-port", type=port_number, default=AUDIO_PORT, metavar="PORT",
                         help="audio port on the --to host (default: %(default)s)")
+    voice = parser.add_argument_group("the virtual person's voice (espeak-ng; implies --audio)")
+    voice.add_argument("--say", type=said, default=None, metavar="T:PHRASE,...",
+                       help="phrases to say and when, seconds from the stream's start, e.g. '2.0:stop,5.5:follow me'")
+    voice.add_argument("--say-markers", action="store_true",
+                       help="a shelf task: say the demo markers ('start demo' before each placement, 'end demo' after)")
+    voice.add_argument("--voice", choices=VOICES, default="en-us", help="espeak-ng voice (default: %(default)s)")
+    voice.add_argument("--speech-rate", type=int, default=160, metavar="WPM",
+                       help="speaking rate, words per minute (default: %(default)s)")
+    voice.add_argument("--snr", type=float, default=20.0, metavar="DB",
+                       help="speech-to-noise ratio in the recogniser's band, dB (default: %(default)s)")
+    voice.add_argument("--noise", choices=NOISE_KINDS, default="pink", help="background noise (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--app-version", **APP_VERSION_OPTION)
     add_placement_options(parser)
@@ -123,6 +151,7 @@ def _watch(args: argparse.Namespace) -> int:
             session.save_truth(args.truth)
         except OSError as error:
             raise UserError(f"cannot write {args.truth}: {error.strerror or error}") from None
+    audio = _microphone(args, session)
     host, port = args.to
     duration = session.send_time_s[-1] / args.speed if len(session.send_time_s) else 0.0
     print(f"streaming {len(session.fields)} datagrams ({duration:.1f} s) to {host}:{port}", file=sys.stderr, flush=True)
@@ -135,12 +164,30 @@ def _watch(args: argparse.Namespace) -> int:
             speed=args.speed,
             loss=args.loss,
             seed=args.seed,
-            audio_to=(host, args.audio_port) if args.audio else None,
+            audio_to=(host, args.audio_port) if audio is not None else None,
+            audio=audio,
             progress=not args.quiet,
             stop=stop,
         )
     finally:
         signal.signal(signal.SIGTERM, previous)
-    audio = f", {report.audio_sent} audio datagrams" if args.audio else ""
-    print(f"sent {report.sent} datagrams ({report.dropped} dropped{audio}) in {report.seconds:.1f} s", file=sys.stderr)
+    sound = f", {report.audio_sent} audio datagrams" if audio is not None else ""
+    print(f"sent {report.sent} datagrams ({report.dropped} dropped{sound}) in {report.seconds:.1f} s", file=sys.stderr)
     return 0
+
+
+def _microphone(args: argparse.Namespace, session):
+    """The microphone track to stream (int16 at 44 kHz), or ``None`` without --audio, --say or --say-markers."""
+    from watchdemo.sim.speech import Utterance, marker_utterances, speech_track
+
+    if not (args.audio or args.say or args.say_markers):
+        return None
+    if args.say_markers and not session.events:
+        raise UserError("--say-markers needs a shelf task (--goals or --goal): random motion has no demos to mark")
+    if not 80 <= args.speech_rate <= 450:
+        raise UserError(f"--speech-rate must be 80 to 450 words per minute, got {args.speech_rate}")
+    said = [Utterance(t, phrase, args.voice, args.speech_rate) for t, phrase in args.say or ()]
+    if args.say_markers:
+        said += marker_utterances(session.events, args.voice, args.speech_rate)
+    seconds = float(session.send_time_s[-1]) if len(session.send_time_s) else 0.0
+    return speech_track(said, seconds, snr_db=args.snr, noise_kind=args.noise, seed=args.seed)

@@ -1,9 +1,10 @@
 """The virtual watch: stream a simulated session over UDP exactly as the real watch app does.
 
 Each row of ``session.fields`` becomes one 112-byte big-endian datagram, sent at
-``session.send_time_s`` (scaled by ``speed``) to the IMU port; optionally a quiet tone goes to the
-audio port in 2048-byte datagrams at 44 kHz, as the app's microphone stream. Unlike the app, the
-sending socket is not bound to port 46000, so a recorder on the same machine can have that port.
+``session.send_time_s`` (scaled by ``speed``) to the IMU port; optionally a microphone track (room
+noise, and what the virtual person says: :mod:`watchdemo.sim.speech`) goes to the audio port in
+2048-byte datagrams at 44 kHz, as the app's microphone stream. Unlike the app, the sending socket is
+not bound to port 46000, so a recorder on the same machine can have that port.
 """
 
 from __future__ import annotations
@@ -18,11 +19,6 @@ import numpy as np
 
 from watchdemo.core.errors import UserError
 from watchdemo.record import protocol
-
-#: Frequency and amplitude of the tone sent on the audio stream.
-AUDIO_TONE_HZ = 440.0
-AUDIO_TONE_AMPLITUDE = 2000
-
 
 class StreamableSession(Protocol):
     """What :func:`stream_session` needs of a session (``VirtualSession`` has it)."""
@@ -59,12 +55,6 @@ def resolve_udp(host: str, port: int) -> tuple[int, tuple]:
     return family, address
 
 
-def tone(n_samples: int, start_sample: int = 0) -> np.ndarray:
-    """``n_samples`` of the audio tone, continuing from sample ``start_sample``."""
-    t = (start_sample + np.arange(n_samples)) / protocol.AUDIO_SAMPLE_RATE_HZ
-    return np.round(AUDIO_TONE_AMPLITUDE * np.sin(2 * np.pi * AUDIO_TONE_HZ * t)).astype(np.int16)
-
-
 def stream_session(
     session: StreamableSession,
     to: tuple[str, int],
@@ -73,6 +63,7 @@ def stream_session(
     loss: float = 0.0,
     seed: int | None = None,
     audio_to: tuple[str, int] | None = None,
+    audio: np.ndarray | None = None,
     progress: bool = False,
     stop: threading.Event | None = None,
 ) -> StreamReport:
@@ -84,7 +75,9 @@ def stream_session(
         speed: play this many times faster than real time.
         loss: probability that each IMU datagram is withheld (independently).
         seed: seed of the loss draw.
-        audio_to: destination of a tone on the audio stream, or ``None`` for no audio.
+        audio_to: destination of the audio stream, or ``None`` for no audio.
+        audio: int16 samples at 44 kHz to stream there, from the stream's start (default: room noise
+            as long as the session, :func:`watchdemo.sim.speech.speech_track` with nothing said).
         progress: show a progress bar on standard error.
         stop: set it to end the stream early.
     """
@@ -98,11 +91,12 @@ def stream_session(
     imu_times = np.asarray(session.send_time_s, dtype=float) / speed
     dropped = np.random.default_rng(seed).random(len(datagrams)) < loss
     family, imu_address = resolve_udp(*to)
-    audio_times = np.zeros(0)
+    audio_datagrams: list[bytes] = []
     if audio_to is not None:
         _, audio_address = resolve_udp(*audio_to)
-        period = protocol.AUDIO_SAMPLES_PER_DATAGRAM / protocol.AUDIO_SAMPLE_RATE_HZ / speed
-        audio_times = np.arange(0.0, imu_times[-1] if len(imu_times) else 0.0, period)
+        audio_datagrams = _audio_datagrams(session, audio)
+    period = protocol.AUDIO_SAMPLES_PER_DATAGRAM / protocol.AUDIO_SAMPLE_RATE_HZ / speed
+    audio_times = np.arange(len(audio_datagrams)) * period
     # One schedule of both streams: indices below len(imu_times) are IMU datagrams, the rest audio.
     times = np.concatenate([imu_times, audio_times])
     order = np.argsort(times, kind="stable")
@@ -119,9 +113,7 @@ def stream_session(
             if delay > 0:
                 time.sleep(delay)
             if is_audio[position]:
-                audio_index = index - len(imu_times)
-                samples = tone(protocol.AUDIO_SAMPLES_PER_DATAGRAM, audio_index * protocol.AUDIO_SAMPLES_PER_DATAGRAM)
-                sock.sendto(protocol.encode_audio(samples), audio_address)
+                sock.sendto(audio_datagrams[index - len(imu_times)], audio_address)
                 audio_sent += 1
                 continue
             if not dropped[index]:
@@ -130,3 +122,16 @@ def stream_session(
             bar.update(1)
         seconds = time.perf_counter() - start
     return StreamReport(sent=sent, dropped=int(dropped.sum()), audio_sent=audio_sent, seconds=seconds, dropped_mask=dropped)
+
+
+def _audio_datagrams(session: StreamableSession, audio: np.ndarray | None) -> list[bytes]:
+    """The audio track cut into the app's 2048-byte datagrams (the last one padded with silence)."""
+    if audio is None:
+        from watchdemo.sim.speech import speech_track
+
+        seconds = float(session.send_time_s[-1]) if len(session.send_time_s) else 0.0
+        audio = speech_track([], seconds)
+    per = protocol.AUDIO_SAMPLES_PER_DATAGRAM
+    samples = np.asarray(audio, dtype=np.int16)
+    padded = np.concatenate([samples, np.zeros(-len(samples) % per, dtype=np.int16)])
+    return [protocol.encode_audio(chunk) for chunk in padded.reshape(-1, per)]
