@@ -18,6 +18,7 @@ from watchdemo.core.errors import UserError
 #: Modules that each define ``register(subparsers)`` and set ``func`` on the parsers they add.
 COMMAND_MODULES = (
     "watchdemo.record.cli",
+    "watchdemo.record.voice_cli",
     "watchdemo.envs.cli",
     "watchdemo.sim.cli",
     "watchdemo.pose.cli",
