@@ -330,7 +330,9 @@ def _session_demos(
     rests = segment.find_rests(
         fields, times, lambda rows: mean_pose.wrist_mean[rows], session.placement, _calibration_end(fields)
     )
-    segmentation = segment.check_segments(_segments(session, order, fields, times, rests), times)
+    events, voice_note = _markers(session)
+    notes.extend([voice_note] if voice_note else [])
+    segmentation = segment.check_segments(_segments(events, session, order, fields, times, rests), times)
     notes += segmentation.notes
     demo_rows = [np.arange(seg.start, seg.stop) for seg in segmentation.segments]
     if demo_rows:
@@ -384,9 +386,24 @@ def _session_demos(
     return _SessionDemos(demos, notes, info)
 
 
-def _segments(session: Any, order: np.ndarray, fields: np.ndarray, times: np.ndarray, rests: segment.Rests) -> segment.Segmentation:
-    """Segment by the session's markers when it has start/stop markers, else by its motion."""
-    events = sorted((e for e in session.events if e.get("kind") in ("start", "stop", "discard")), key=lambda e: e["t_ns"])
+def _markers(session: Any) -> tuple[list[dict[str, Any]], str | None]:
+    """The session's start/stop/discard markers, in time order: its ``/demo/events``, or, when it has no
+    start marker there but has audio, the markers spoken in it (with a note saying so)."""
+    events = [e for e in session.events if e.get("kind") in ("start", "stop", "discard")]
+    if not any(e["kind"] == "start" for e in events) and len(session.audio):
+        from watchdemo.record.voice import MARKER_PHRASES, voice_events
+
+        spoken = voice_events(session)
+        if any(e["kind"] == "start" for e in spoken):
+            said = ", ".join(f"{sum(e['kind'] == kind for e in spoken)} '{phrase}'" for kind, phrase in MARKER_PHRASES.items())
+            return spoken, f"markers came from voice (heard {said}), not from /demo/events"
+    return sorted(events, key=lambda e: e["t_ns"]), None
+
+
+def _segments(
+    events: list[dict[str, Any]], session: Any, order: np.ndarray, fields: np.ndarray, times: np.ndarray, rests: segment.Rests
+) -> segment.Segmentation:
+    """Segment by the markers when there are start markers, else by the motion."""
     if any(e["kind"] == "start" for e in events):
         receive = np.maximum.accumulate(session.receive_time_ns[order])
         rows = np.clip(np.searchsorted(receive, [e["t_ns"] for e in events]), 0, len(fields) - 1)
