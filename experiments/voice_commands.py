@@ -1,0 +1,303 @@
+"""Offline voice commands on synthetic speech: recognition per phrase, confusions, false commands.
+
+Speech is espeak-ng (:mod:`watchdemo.sim.speech`), each phrase in several voices and speeds, said
+on its own with 0.8-1.6 s between phrases, over white, pink or babble noise at 20, 10 and 5 dB SNR
+(in the recogniser's band), then recognised by :mod:`watchdemo.record.voice` from the 44 kHz track
+as the watch streams it. Two disjoint sets:
+
+- tuning: :data:`TUNING_VOICES` at 160 wpm, seeds from 0: the per-phrase thresholds are chosen here;
+- held out: :data:`HELD_OUT_VOICES` at 130, 160 and 190 wpm, seeds from 1000: the figures to report.
+
+False commands are counted in non-command speech (espeak reading ordinary sentences, long and
+short, :data:`SENTENCES`, with the same voices, noises and SNRs) and in noise alone, per 10 minutes.
+Margins are recorded once with every threshold off, so thresholds are applied afterwards exactly
+as :meth:`Recognizer.recognize` applies them.
+
+The keyphrase spotter (pocketsphinx ``kws``, the same phrases, one threshold for all, the best of
+:data:`KWS_THRESHOLDS` on the tuning set) is measured on the same held-out audio for comparison.
+
+Targets (issue): >= 97% recognised, <= 1 false command per 10 minutes.
+
+    .venv/bin/python experiments/voice_commands.py            # about 30 minutes on 2 busy cores
+    .venv/bin/python experiments/voice_commands.py --quick    # one speed, less noise alone: a smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from watchdemo.record import voice  # noqa: E402
+from watchdemo.record.protocol import AUDIO_SAMPLE_RATE_HZ  # noqa: E402
+from watchdemo.sim.speech import NOISE_KINDS, Utterance, speech_track, synthesize  # noqa: E402
+
+RESULTS = ROOT / "experiments" / "results" / "voice_commands.json"
+TUNING_VOICES = ("en-us", "en-gb", "en-gb-scotland", "en-029", "en-us+f3", "en-gb+f2")
+HELD_OUT_VOICES = ("en-gb-x-rp", "en-us-nyc", "en-gb-x-gbclan", "en-gb-x-gbcwmd", "en-us+m3", "en-029+f4")
+SPEEDS_WPM = (130, 160, 190)
+#: The tuning set's speed (one, to keep the run short; the held-out set has all of SPEEDS_WPM).
+TUNING_SPEED_WPM = 160
+SENTENCE_SPEED_WPM = 170
+#: Seconds of each noise kind alone, at each SNR's level.
+NOISE_ONLY_S = 30.0
+SNRS_DB = (20.0, 10.0, 5.0)
+#: Ordinary speech with no command in it: what a person says around a robot besides commands.
+SENTENCES = (
+    "I think the meeting was moved to thursday afternoon.",
+    "Please put the cup on the table next to the window.",
+    "We should get to the shop before it closes tonight.",
+    "My brother bought a new car last week.",
+    "Can you tell me what time the train leaves?",
+    "The weather is nice today and I like walking in the park.",
+    "Could you pass me the red box from the second shelf?",
+    "That looks fine to me, let us try it once more.",
+    "thank you", "good morning", "all right", "see you later", "where are my keys",
+    "hello", "not yet", "maybe tomorrow", "one more time", "okay", "nice work", "be careful",
+)
+#: Thresholds of the keyphrase spotter tried on the tuning set.
+KWS_THRESHOLDS = (1e-10, 1e-20, 1e-30)
+#: Operating points: a false command costs this many missed ones when thresholds are tuned.
+FALSE_COSTS = (20.0, 5.0, 2.0)
+#: The operating point whose thresholds :data:`watchdemo.record.voice.THRESHOLDS` holds.
+MODULE_FALSE_COST = 5.0
+#: A phrase heard this close to a said one (either side of it) belongs to it.
+MATCH_SLACK_S = 0.3
+
+
+@dataclasses.dataclass
+class Track:
+    """One stretch of benchmark audio: what was said in it and what the recogniser made of it."""
+
+    said: list[Utterance]
+    snr_db: float
+    noise: str
+    seconds: float
+    candidates: list[voice.Heard]  # every decoded utterance, thresholds off
+    kws: dict[float, list[tuple[str, float]]]
+
+
+def layout(phrases: list[tuple[str, str, int]], rng: np.random.Generator, gap_s: tuple[float, float]) -> tuple[list[Utterance], float]:
+    """Place (text, voice, speed) one after another with random gaps; returns them and the length."""
+    said, t = [], 0.8
+    for text, voice_name, speed in phrases:
+        said.append(Utterance(t, text, voice_name, speed))
+        t += len(synthesize(text, voice_name, speed)) / AUDIO_SAMPLE_RATE_HZ + rng.uniform(*gap_s)
+    return said, t + 0.5
+
+
+def make_tracks(voices: tuple[str, ...], speeds: tuple[int, ...], seed: int, commands: bool) -> list[tuple[list[Utterance], float, float, str, int]]:
+    """Tracks of one set, per SNR and noise kind. Commands: every phrase, voice and speed at every SNR,
+    the noise kind dealt out at random; sentences: each sentence and voice once, at one SNR."""
+    rng = np.random.default_rng(seed)
+    sentences = [(t, v, SENTENCE_SPEED_WPM) for t in SENTENCES for v in voices]
+    tracks = []
+    for number, snr in enumerate(SNRS_DB):
+        items = [(t, v, s) for t in voice.PHRASES for v in voices for s in speeds] if commands else sentences[number :: len(SNRS_DB)]
+        order = rng.permutation(len(items))
+        for kind_number, kind in enumerate(NOISE_KINDS):
+            chosen = [items[i] for i in order[kind_number :: len(NOISE_KINDS)]]
+            said, seconds = layout(chosen, rng, (0.8, 1.6) if commands else (0.3, 1.2))
+            tracks.append((said, seconds, snr, kind, seed + 10 * number + kind_number))
+    return tracks
+
+
+def recognise(tracks, recognizer: voice.Recognizer, with_kws: bool) -> list[Track]:
+    out = []
+    for said, seconds, snr, kind, seed in tracks:
+        audio = speech_track(said, seconds, snr_db=snr, noise_kind=kind, seed=seed)
+        samples = voice.to_16k(audio, AUDIO_SAMPLE_RATE_HZ)
+        candidates = recognizer.recognize(samples)
+        kws = {th: keyphrase_spot(samples, th) for th in KWS_THRESHOLDS} if with_kws else {}
+        out.append(Track(said, snr, kind, seconds, candidates, kws))
+    return out
+
+
+def noise_only(seconds: float, seed: int, recognizer: voice.Recognizer) -> list[Track]:
+    """Each noise kind alone at each SNR's level (nothing said)."""
+    tracks = []
+    for number, snr in enumerate(SNRS_DB):
+        for kind in NOISE_KINDS:
+            samples = voice.to_16k(speech_track([], seconds, snr_db=snr, noise_kind=kind, seed=seed + number), AUDIO_SAMPLE_RATE_HZ)
+            tracks.append(Track([], snr, kind, seconds, recognizer.recognize(samples), {th: keyphrase_spot(samples, th) for th in KWS_THRESHOLDS}))
+    return tracks
+
+
+def keyphrase_spot(samples_16k: np.ndarray, threshold: float) -> list[tuple[str, float]]:
+    """pocketsphinx's keyphrase search over the whole track: (phrase, time) of each detection."""
+    from pocketsphinx import Decoder, get_model_path
+
+    model = get_model_path()
+    with tempfile.NamedTemporaryFile("w", suffix=".kws", delete=False) as listing:
+        listing.write("".join(f"{phrase} /{threshold:g}/\n" for phrase in voice.PHRASES))
+    try:
+        decoder = Decoder(hmm=os.path.join(model, "en-us", "en-us"), dict=os.path.join(model, "en-us", "cmudict-en-us.dict"),
+                          kws=listing.name, loglevel="FATAL")
+    finally:
+        os.unlink(listing.name)
+    found, block = [], voice.RATE_HZ // 10
+    decoder.start_utt()
+    for start in range(0, len(samples_16k), block):
+        decoder.process_raw(samples_16k[start : start + block].tobytes())
+        if decoder.hyp() is not None:
+            found.append((decoder.hyp().hypstr.strip(), (start + block) / voice.RATE_HZ))
+            decoder.end_utt()
+            decoder.start_utt()
+    decoder.end_utt()
+    return found
+
+
+def accepted(track: Track, thresholds: dict[str, float]) -> list[tuple[str, float, float]]:
+    return [(h.phrase, h.start_s, h.end_s) for h in track.candidates if h.margin >= thresholds[h.phrase]]
+
+
+def heard(thresholds: dict[str, float]):
+    """What the recogniser hears in a track with these thresholds."""
+    return lambda track: accepted(track, thresholds)
+
+
+def score(tracks: list[Track], heard_of) -> dict:
+    """Per said phrase what was heard (the first phrase heard over it, or nothing), and extras."""
+    confusion: dict[str, dict[str, int]] = {p: {} for p in voice.PHRASES}
+    extra = 0
+    by_snr: dict[str, list[int]] = {}
+    by_noise: dict[str, list[int]] = {}
+    for track in tracks:
+        heard = sorted(heard_of(track), key=lambda h: h[1])
+        used = set()
+        for u in track.said:
+            end = u.t_s + len(synthesize(u.text, u.voice, u.speed_wpm)) / AUDIO_SAMPLE_RATE_HZ
+            over = [i for i, h in enumerate(heard) if h[1] < end + MATCH_SLACK_S and h[2] > u.t_s - MATCH_SLACK_S and i not in used]
+            used.update(over)
+            got = heard[over[0]][0] if over else "nothing"
+            extra += max(len(over) - 1, 0)
+            confusion[u.text][got] = confusion[u.text].get(got, 0) + 1
+            for table, key in ((by_snr, f"{track.snr_db:g} dB"), (by_noise, track.noise)):
+                table.setdefault(key, [0, 0])
+                table[key][0] += got == u.text
+                table[key][1] += 1
+        extra += len(heard) - len(used)
+    said = sum(sum(row.values()) for row in confusion.values())
+    right = sum(row.get(p, 0) for p, row in confusion.items())
+    return {
+        "utterances": said,
+        "recognised": round(right / max(said, 1), 4),
+        "per_phrase": {p: round(row.get(p, 0) / max(sum(row.values()), 1), 4) for p, row in confusion.items()},
+        "per_snr": {k: round(a / b, 4) for k, (a, b) in by_snr.items()},
+        "per_noise": {k: round(a / b, 4) for k, (a, b) in by_noise.items()},
+        "wrong_phrase": sum(n for p, row in confusion.items() for q, n in row.items() if q not in (p, "nothing")),
+        "extra_detections": extra,
+        "confusion": confusion,
+    }
+
+
+def false_rate(tracks: list[Track], heard_of) -> dict:
+    minutes = sum(t.seconds for t in tracks) / 60.0
+    false = [h[0] for t in tracks for h in heard_of(t)]
+    return {"minutes": round(minutes, 2), "false_commands": len(false), "per_10_min": round(10.0 * len(false) / max(minutes, 1e-9), 3),
+            "phrases": {p: false.count(p) for p in sorted(set(false))}}
+
+
+def tune(commands: list[Track], other: list[Track], false_cost: float) -> dict[str, float]:
+    """Per phrase, the threshold that minimises misses + ``false_cost`` x false commands on the tuning set."""
+    thresholds = {}
+    for phrase in voice.PHRASES:
+        margins = sorted({h.margin for t in commands + other for h in t.candidates if h.phrase == phrase and math.isfinite(h.margin)})
+        best = None
+        for candidate in [m - 1e-6 for m in margins[:1]] + [m + 1e-6 for m in margins]:
+            trial = {**dict.fromkeys(voice.PHRASES, math.inf), phrase: candidate}
+            result = score(commands, heard(trial))
+            misses = sum(n for q, n in result["confusion"][phrase].items() if q != phrase)
+            false = result["extra_detections"] + sum(len(accepted(t, trial)) for t in other)
+            false += sum(row.get(phrase, 0) for p, row in result["confusion"].items() if p != phrase)
+            cost = misses + false_cost * false
+            if best is None or cost < best[0]:
+                best = (cost, candidate)
+        thresholds[phrase] = round(best[1], 2) if best is not None else 0.0
+    return thresholds
+
+
+def kws_heard(threshold: float):
+    def heard_of(track: Track):
+        return [(p, t - 0.5, t) for p, t in track.kws.get(threshold, [])]
+    return heard_of
+
+
+def markdown(name: str, result: dict) -> str:
+    heard = list(voice.PHRASES) + ["nothing"]
+    lines = [f"### {name}: {100 * result['recognised']:.1f}% of {result['utterances']} recognised", "",
+             "| said \\ heard | " + " | ".join(heard) + " |", "|---" * (len(heard) + 1) + "|"]
+    for phrase, row in result["confusion"].items():
+        lines.append(f"| {phrase} | " + " | ".join(str(row.get(h, 0)) for h in heard) + " |")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="one speed per set: a smoke run, not the figures")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    held_out_speeds = (TUNING_SPEED_WPM,) if args.quick else SPEEDS_WPM
+    off = dict.fromkeys(voice.PHRASES, -math.inf)
+    recognizer = voice.Recognizer(thresholds=off)
+    began = time.perf_counter()
+    sets = {}
+    for name, voices, speeds, seed in (("tuning", TUNING_VOICES, (TUNING_SPEED_WPM,), 0), ("held_out", HELD_OUT_VOICES, held_out_speeds, 1000)):
+        commands = recognise(make_tracks(voices, speeds, seed, True), recognizer, with_kws=True)
+        other = recognise(make_tracks(voices, speeds, seed + 500, False), recognizer, with_kws=True)
+        other += noise_only(NOISE_ONLY_S / 3 if args.quick else NOISE_ONLY_S, seed + 700, recognizer)
+        sets[name] = (commands, other)
+        print(f"{name}: decoded in {time.perf_counter() - began:.0f} s", file=sys.stderr, flush=True)
+
+    tuned = {cost: tune(*sets["tuning"], cost) for cost in FALSE_COSTS}
+    kws_best = min(KWS_THRESHOLDS, key=lambda th: (1 - score(sets["tuning"][0], kws_heard(th))["recognised"])
+                   + FALSE_COSTS[0] * false_rate(sets["tuning"][1], kws_heard(th))["per_10_min"] / 100)
+    report: dict = {"thresholds": {str(cost): t for cost, t in tuned.items()}, "module_thresholds": voice.THRESHOLDS,
+                    "module_false_cost": MODULE_FALSE_COST, "module_thresholds_up_to_date": tuned[MODULE_FALSE_COST] == voice.THRESHOLDS,
+                    "voices": {"tuning": TUNING_VOICES, "held_out": HELD_OUT_VOICES},
+                    "speeds_wpm": {"tuning": [TUNING_SPEED_WPM], "held_out": held_out_speeds},
+                    "snr_db": SNRS_DB, "noise": NOISE_KINDS, "quick": args.quick}
+    for name, (commands, other) in sets.items():
+        report[name] = {f"grammar_false_cost_{cost:g}": {**score(commands, heard(t)), "false": false_rate(other, heard(t))}
+                        for cost, t in tuned.items()}
+        report[name].update({
+            # Every utterance's best phrase, nothing rejected: the ceiling any threshold can reach.
+            "grammar_no_rejection": {**score(commands, heard(off)), "false": false_rate(other, heard(off))},
+            "keyphrase_spotting": {"threshold": kws_best, **score(commands, kws_heard(kws_best)), "false": false_rate(other, kws_heard(kws_best))},
+        })
+        # What was decoded, thresholds off, so that other operating points can be read off without decoding.
+        report[name]["candidates"] = [[[h.phrase, round(h.start_s, 2), round(h.end_s, 2), round(h.margin, 3) if math.isfinite(h.margin) else 1e9]
+                                       for h in t.candidates] for t in commands + other]
+    report["seconds"] = round(time.perf_counter() - began, 1)
+    methods = [f"grammar_false_cost_{cost:g}" for cost in FALSE_COSTS] + ["grammar_no_rejection", "keyphrase_spotting"]
+    for name in sets:
+        for method in methods:
+            r = report[name][method]
+            print(f"{name:>8} {method:<24} recognised {100 * r['recognised']:5.1f}% of {r['utterances']}  "
+                  f"per SNR {r['per_snr']}  per noise {r['per_noise']}  wrong phrase {r['wrong_phrase']}  "
+                  f"false {r['false']['per_10_min']:.2f}/10 min ({r['false']['false_commands']} in {r['false']['minutes']:.1f} min)")
+    module = f"grammar_false_cost_{MODULE_FALSE_COST:g}"
+    print("per phrase, held out, the module's operating point:", report["held_out"][module]["per_phrase"])
+    print(markdown(f"held out, {module}", report["held_out"][module]))
+    print("thresholds by false cost:", tuned, "(module's up to date)" if report["module_thresholds_up_to_date"] else "(module's differ)")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=1))
+    args.out.with_suffix(".md").write_text(
+        "\n\n".join(markdown(f"{name}, {method}", report[name][method]) for name in sets for method in methods) + "\n")
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
