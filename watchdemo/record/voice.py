@@ -71,8 +71,15 @@ PAD_S = 0.3
 #: from the acoustic model's (British "stop" came out as "open").
 GRAMMAR_BEAMS = {"beam": 1e-80, "wbeam": 1e-60, "pbeam": 1e-80}
 #: Minimum score margin per frame over the better garbage model, per phrase (log base 1.0001,
-#: pocketsphinx's units), tuned in experiments/voice_commands.py (see its results file).
-THRESHOLDS = dict.fromkeys(PHRASES, 5.0)
+#: pocketsphinx's units): experiments/voice_commands.py's operating point where a false command
+#: costs five missed ones, tuned on its six tuning voices. On its six held-out voices that hears
+#: 42% of commands (68% at 20 dB SNR, 19% at 5 dB) with 7.8 false commands per 10 minutes of other
+#: speech and noise, far from the 97% and 1 per 10 minutes wanted: the closed-set ceiling is only
+#: 79% (98% at 20 dB), and no threshold on these margins separates commands from other speech well.
+THRESHOLDS = {
+    "stop": -1.1, "follow me": 0.59, "open gripper": 4.52, "go back": -1.55,
+    "start demo": -1.32, "end demo": 2.69, "discard demo": 0.25,
+}
 
 _LOG_BASE = math.log(1.0001)
 _RESAMPLE_BLOCK = 11 * 4096  # input samples per resampling block at 44 kHz
@@ -112,7 +119,8 @@ def to_16k(samples: np.ndarray, rate_hz: int) -> np.ndarray:
         lo = max(start - context, 0)
         piece = resample_poly(samples[lo : start + block + context].astype(np.float64), up, down)
         first = (start - lo) * up // down
-        out.append(piece[first : first + min(block, len(samples) - start) * up // down])
+        end = min(start + block, len(samples))
+        out.append(piece[first : first + -(-end * up // down) - start * up // down])  # as many as one pass gives
     joined = np.concatenate(out) if out else np.zeros(0)
     return np.clip(np.round(joined), -32768, 32767).astype(np.int16)
 
@@ -221,8 +229,11 @@ def session_heard(session: Any, recognizer: Recognizer | None = None) -> list[tu
         return []
     heard = hear(session.audio, protocol.AUDIO_SAMPLE_RATE_HZ, recognizer)
     last = len(session.audio) - 1
-    at = lambda s: int(session.audio_time_ns[min(int(round(s * protocol.AUDIO_SAMPLE_RATE_HZ)), last)])
-    return [(h, at(h.start_s), at(h.end_s)) for h in heard]
+
+    def host_ns(seconds: float) -> int:
+        return int(session.audio_time_ns[min(int(round(seconds * protocol.AUDIO_SAMPLE_RATE_HZ)), last)])
+
+    return [(h, host_ns(h.start_s), host_ns(h.end_s)) for h in heard]
 
 
 def voice_events(session: Any, recognizer: Recognizer | None = None) -> list[dict[str, Any]]:
