@@ -1,8 +1,8 @@
 """Offline voice commands in the watch's microphone stream: pocketsphinx, restricted to a few phrases.
 
 The paper's four robot commands (:data:`COMMANDS`) and three recording markers (:data:`MARKERS`),
-found in 16-bit PCM of any rate (the watch sends 44,000 Hz) in four steps, each measured by
-``experiments/voice_commands.py`` on synthetic speech (``watchdemo.sim.speech``):
+found in 16-bit PCM of any rate (the watch sends 44,000 Hz) in four steps, chosen on synthetic
+speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice_commands.py``:
 
 1. Resample to pocketsphinx's 16 kHz (``scipy.signal.resample_poly``, in blocks).
 2. Cut the audio into utterances by energy (:func:`utterances`): 10 ms frames whose 250-4000 Hz
@@ -14,13 +14,16 @@ found in 16-bit PCM of any rate (the watch sends 44,000 Hz) in four steps, each 
    phrases only (which phrase fits best, and where), and against two garbage models, what else it
    could have been: pocketsphinx's general English language model, and any sequence of phones.
 4. The phrase is heard when its grammar score beats the better garbage model's by its threshold
-   (:data:`THRESHOLDS`, per frame). Measured on the tuning set: the phone loop alone fits true
-   commands too well (median margin of right commands 1.4, of false ones -7.7, but 10% of right ones
-   below -6.9), the general model alone misses too much (its decodes of synthetic speech are poor,
-   so non-commands beat it by as much as commands); the better of the two rejects most of both.
+   (:data:`THRESHOLDS`, per frame). Measured while developing, on the tuning voices: against the
+   phone loop alone, right commands' median margin was 1.4 and false ones' -7.7, but a tenth of the
+   right ones scored below -6.9 and a tenth of the false ones above -1.9; against the general model
+   alone (its decodes of synthetic speech are poor) keeping 72% of right commands let through 117
+   false ones per 10 minutes.
 
-Keyphrase spotting (pocketsphinx's ``kws`` search) and the closed-set ceiling are measured in
-``experiments/voice_commands.py``; ``experiments/results/voice_commands.json`` has the figures.
+Held out (``experiments/results/voice_commands.json``): 42% of commands heard, 7.8 false commands per
+10 minutes; keyphrase spotting (pocketsphinx's ``kws`` search) hears 8% with as many false ones, and
+the grammar with nothing rejected, the ceiling of any threshold, 79%. The targets (97%, 1 per 10
+minutes) are not met: pocketsphinx's acoustic model fits espeak-ng's synthetic voices poorly.
 """
 
 from __future__ import annotations
@@ -38,8 +41,8 @@ from watchdemo.record import protocol
 
 #: The paper's robot commands.
 COMMANDS = ("stop", "follow me", "open gripper", "go back")
-#: Recording markers, by the ``/demo/events`` kind each stands for. Two words each: one-word markers
-#: ("start", "done") are confused with "stop" and with ordinary speech far more (the benchmark).
+#: Recording markers, by the ``/demo/events`` kind each stands for. Two words each, so that none is as
+#: short as "stop" or as common as "start" or "done" alone (one-word markers were not measured).
 MARKERS = {"start demo": "start", "end demo": "stop", "discard demo": "discard"}
 #: The marker phrase of each event kind.
 MARKER_PHRASES = {kind: phrase for phrase, kind in MARKERS.items()}
@@ -56,19 +59,21 @@ FRAME_S = 0.01
 SMOOTH_FRAMES = 5
 #: The running median's window, frames: long enough that a command is under half of it.
 FLOOR_FRAMES = 300
-#: Frames this far above the running median are speech. Measured: 3 dB keeps 96-100% of commands
-#: in one piece at 5 dB SNR, white, pink and babble alike; 6 dB loses a fifth at 5 dB.
+#: Frames this far above the running median are speech. Measured while developing, on the tuning
+#: voices: 3 dB keeps 96-100% of commands in one piece at 5 dB SNR, white, pink and babble alike;
+#: 6 dB loses a fifth of them at 5 dB.
 RISE_DB = 3.0
 #: Speech pieces closer than this are one utterance (the closure in "stop", the gap in "start demo").
 BRIDGE_S = 0.3
 #: Shorter pieces are clicks, not words.
 MIN_UTTERANCE_S = 0.15
-#: Longer pieces are sentences, not commands (the slowest command measured lasts 1.2 s).
+#: Longer pieces are sentences, not commands (the longest phrase, "discard demo" at 130 wpm in the
+#: slowest espeak-ng voice, lasts 1.3 s).
 MAX_UTTERANCE_S = 2.5
 #: Audio decoded either side of an utterance: weak consonants at its ends fall below the threshold.
 PAD_S = 0.3
-#: Beam widths of the grammar search: the defaults (1e-48) prune the right phrase for voices far
-#: from the acoustic model's (British "stop" came out as "open").
+#: Beam widths of the grammar search: with the defaults (1e-48) the right phrase is pruned for voices
+#: far from the acoustic model's (measured while developing: British "stop" came out as "open").
 GRAMMAR_BEAMS = {"beam": 1e-80, "wbeam": 1e-60, "pbeam": 1e-80}
 #: Minimum score margin per frame over the better garbage model, per phrase (log base 1.0001,
 #: pocketsphinx's units): experiments/voice_commands.py's operating point where a false command
