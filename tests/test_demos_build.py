@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -130,3 +131,52 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert error.startswith("watchdemo demos: error:") and "no such file" in error and "\n" not in error
     assert main(["demos", "build", "a.mcap", "b.mcap", "--truth", "t.npz", "--out", str(tmp_path)]) == 2
     assert "once per session" in capsys.readouterr().err
+
+
+def test_a_damaged_session_still_gives_its_demos_and_says_what_was_lost(tmp_path, capsys):
+    """5 KB zeroed in the middle of a session flushed like the recorder's: one chunk is lost, and said."""
+    session = make_session(task="shelf", seed=12)
+    path = session.write_recording(tmp_path / "s.mcap", events=False, chunk_every_s=0.5)
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 5000] = bytes(5000)
+    path.write_bytes(bytes(data))
+    assert main(["demos", "build", str(path), "--out", str(tmp_path / "demos"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["demos"] >= 5 and 0.0 < summary["lost_seconds"] <= 1.5 and summary["lost_messages"] > 0
+    manifest = json.loads((tmp_path / "demos" / "demos.json").read_text())
+    assert manifest["sessions"][0]["damaged"] and any("damaged: lost" in note for note in manifest["notes"])
+
+
+class Payload:
+    """Encoded by jsonpickle and decoded again, it creates ``marker``: any code could run in its place."""
+
+    def __init__(self, marker) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (pathlib.Path.touch, (self.marker,))
+
+
+def test_a_jsonpickle_payload_in_the_trajectories_never_runs(marked, tmp_path):
+    # imitation stores each step's infos as jsonpickle, whose decoding can run code: a crafted folder's
+    # infos touch a marker file when imitation's own loader reads them; load_demos never decodes them.
+    import shutil
+
+    from imitation.data import serialize
+    from imitation.data.types import TrajectoryWithRew
+
+    _, folder, demo_set = marked
+    demos, marker = tmp_path / "demos", tmp_path / "marker"
+    shutil.copytree(folder / "demos", demos)
+    infos = np.array([{"note": Payload(marker)}] * len(demo_set.trajectories[0].acts))
+    crafted = [
+        TrajectoryWithRew(obs=t.obs, acts=t.acts, infos=infos, terminal=True, rews=t.rews) for t in demo_set.trajectories
+    ]
+    shutil.rmtree(demos / "trajectories")
+    serialize.save(demos / "trajectories", crafted)
+    loaded = load_demos(demos)
+    assert len(loaded.trajectories) == 6 and all(t.infos is None for t in loaded.trajectories)
+    assert not marker.exists()
+    serialize.load(demos / "trajectories")[0].infos[0]  # what imitation's loader does with them
+    assert marker.exists()

@@ -66,7 +66,6 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
     """The demos of the recording, and how they were made (``pose model`` or ``ground truth``)."""
     import numpy as np
 
-    from watchdemo.core.placement import Placement
     from watchdemo.demos.dataset import build_demos
     from watchdemo.policies.demos import (
         Demonstrations,
@@ -74,6 +73,7 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
         load_demonstrations,
         replay_paths,
     )
+    from watchdemo.sim.virtual_session import read_truth
 
     print("[2/4] building the demos: segment, pose model, retarget, replay", file=log, flush=True)
     try:
@@ -82,12 +82,10 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
         if "model" not in str(error):
             raise
         print(f"      no pose model ({error}); replaying the recording's true wrist paths instead", file=log)
-        data = np.load(truth)
-        meta = json.loads(str(data["meta"]))
-        placement = Placement.from_dict(meta["placement"])
-        paths = demo_paths({k: data[k] for k in ("t", "wrist", "demo")}, placement)
+        data = read_truth(truth)
+        paths = demo_paths({k: data[k] for k in ("t", "wrist", "demo")}, data.placement)
         goals = np.array(data["goals_world"])
-        return Demonstrations(replay_paths(paths, goals), goals, str(truth)), "ground truth"
+        return Demonstrations(replay_paths(paths, goals), goals, str(truth), virtual_person=True), "ground truth"
     demos = load_demonstrations(out)
     print(f"      {len(demos.trajectories)} of 6 demos replayed onto their goals: {out}", file=log, flush=True)
     return demos, "pose model"
@@ -95,8 +93,9 @@ def build(mcap: Path, truth: Path, out: Path, log: TextIO) -> tuple[Any, str]:
 
 def run_quickstart(out: Path, seed: int = 0, timesteps: int | None = None, log: TextIO = sys.stderr) -> dict[str, Any]:
     """Run the pipeline into folder ``out``; return the report (also ``out/report.json``)."""
+    from watchdemo.core.files import atomic_write_json
     from watchdemo.policies.cli import format_summary, write_plots
-    from watchdemo.policies.config import TrainConfig, save_json
+    from watchdemo.policies.config import TrainConfig
     from watchdemo.policies.evaluate import evaluate
     from watchdemo.policies.train import train
 
@@ -119,14 +118,14 @@ def run_quickstart(out: Path, seed: int = 0, timesteps: int | None = None, log: 
         train(config, demos, out / algo)
     for algo in ("gail", "bc"):
         print(f"[4/4] evaluating {algo} on {EVAL_GOALS}", file=log, flush=True)
-        evaluation = evaluate(out / algo, EVAL_GOALS)
-        write_plots(evaluation, out / "plots" / algo, demos.trajectories)
+        evaluation = evaluate(out / algo, EVAL_GOALS, demos=demos)
+        write_plots(evaluation, out / "plots" / algo)
         summary = evaluation.summary()
         print("      " + format_summary(summary), file=log, flush=True)
         report[algo] = {key: summary[key] for key in REPORT_KEYS}
     report["seconds"] = round(time.perf_counter() - started, 1)
     report["demos_from"] = demos_from
-    save_json(out / "report.json", report)
+    atomic_write_json(out / "report.json", report)
     print(f"done in {report['seconds'] / 60:.1f} min; plots in {out / 'plots'}, report {out / 'report.json'}", file=log)
     return report
 

@@ -13,38 +13,36 @@ folder with
   world frame, retargeted path, corrections, replay outcome and (with ground truth) wrist error;
 - ``demos.png``: the demos on the shelf in 3-D.
 
-:func:`load_demos` reads such a folder back.
+Each is written atomically (:mod:`watchdemo.core.files`), the manifest last with the digest of the
+trajectories beside it. :func:`load_demos` reads such a folder back, checks that its files belong
+together, and never decodes the trajectories' jsonpickled ``infos`` (decoding can run code).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
+import hashlib
 import os
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from watchdemo.core.errors import UserError
+from watchdemo.core.errors import UserError, one_line
+from watchdemo.core.files import atomic_path, atomic_write_json, read_json, recover
 from watchdemo.demos import segment
-from watchdemo.record import protocol
 from watchdemo.demos.retarget import EnvTiming, retarget
+from watchdemo.envs.observation import flat_names
+from watchdemo.record import protocol
 
 MANIFEST = "demos.json"
+#: Key of the manifest that holds :func:`trajectories_digest` of the trajectories beside it.
+DIGEST = "trajectories_sha256"
 TRAJECTORIES = "trajectories"
 PLOT = "demos.png"
 FORMAT = "watchdemo-demos-1"
-#: Flattened observation layout of the env (``FlattenObservation`` orders the Dict keys by name).
-OBSERVATION_LAYOUT = (
-    *(f"achieved_goal_{a}" for a in "xyz"),
-    *(f"desired_goal_{a}" for a in "xyz"),
-    *(f"tool_{a}" for a in "xyz"),
-    *(f"tool_velocity_{a}" for a in "xyz"),
-    *(f"cube_velocity_{a}" for a in "xyz"),
-    "released",
-    "elapsed_fraction",
-)
+#: Flattened observation layout of the env, by column (written into ``demos.json``).
+OBSERVATION_LAYOUT = flat_names()
 #: Seed of the MC-dropout masks, so that building is repeatable.
 MC_SEED = 0
 #: Demos whose wrist samples are multimodal more often than this are flagged.
@@ -89,6 +87,9 @@ class DemoSet:
             if errors:
                 result[key] = round(float(np.mean(errors)), 2)
         result["goals"] = [[round(v, 4) for v in g] for g in self.goals.tolist()]
+        sessions = self.manifest.get("sessions", [])
+        result["lost_seconds"] = round(sum(s.get("lost_seconds", 0.0) for s in sessions), 3)
+        result["lost_messages"] = int(sum(s.get("lost_messages", 0) for s in sessions))
         return result
 
 
@@ -136,6 +137,7 @@ def build_demos(
     truth_list = list(truth_paths) if truth_paths is not None else [None] * len(session_paths)
     if len(truth_list) != len(session_paths):
         raise UserError(f"got {len(truth_list)} truth files for {len(session_paths)} sessions: give one per session")
+    truths = [None if path is None else _Truth.load(path) for path in truth_list]  # a bad one fails before the work
     predictor = predictor or PosePredictor.load()
     mc_samples = OFFLINE_MC_SAMPLES if mc_samples is None else mc_samples
     env_kwargs = {"goals": "demo", **(env_kwargs or {})}
@@ -146,16 +148,17 @@ def build_demos(
     records: list[dict[str, Any]] = []
     notes: list[str] = []
     sessions: list[dict[str, Any]] = []
-    for path, truth_path in zip(session_paths, truth_list):
+    for path, truth_path, truth in zip(session_paths, truth_list, truths):
         found = _session_demos(Path(path), predictor, mc_samples, arm_lengths_m, timing, START_POSITION)
-        truth = _Truth.load(truth_path) if truth_path is not None else None
         notes += [f"{Path(path).name}: {note}" for note in found.notes]
         sessions.append({"path": str(path), "truth": None if truth_path is None else str(truth_path), **found.info})
-        for demo in tqdm(found.demos, desc=f"replaying {Path(path).name}", disable=not progress, leave=False):
-            result = replay(env, demo.pop("_path"), np.asarray(demo["goal"]))
-            clock = demo.pop("_clock")
+        for found_demo in tqdm(found.demos, desc=f"replaying {Path(path).name}", disable=not progress, leave=False):
+            demo = found_demo.record
+            result = replay(env, found_demo.path, np.asarray(demo["goal"]))
             if truth is not None:
-                demo.update(truth.compare(clock, np.asarray(demo["demo_wrist_world"]), np.asarray(demo["wrist_world"])))
+                demo.update(
+                    truth.compare(found_demo.clock_s, np.asarray(demo["demo_wrist_world"]), np.asarray(demo["wrist_world"]))
+                )
             demo.update(
                 index=len(records),
                 replay_success=result.success,
@@ -188,42 +191,95 @@ def build_demos(
     return demo_set
 
 
+def trajectories_digest(trajectories: Sequence[Any]) -> str:
+    """SHA-256 of trajectories' observations and actions: which demos a folder (or a run) holds."""
+    sha = hashlib.sha256()
+    for trajectory in trajectories:
+        sha.update(np.ascontiguousarray(trajectory.obs, dtype=np.float32).tobytes())
+        sha.update(np.ascontiguousarray(trajectory.acts, dtype=np.float32).tobytes())
+    return sha.hexdigest()
+
+
 def save_demos(demo_set: DemoSet, out_dir: str | os.PathLike, plot: bool = True) -> None:
-    """Write a :class:`DemoSet` to ``out_dir``: trajectories, manifest and (optionally) the plot."""
+    """Write a :class:`DemoSet` to ``out_dir``: trajectories, manifest and (optionally) the plot.
+
+    Each is replaced atomically, the trajectories first; the manifest then names their digest, so
+    that a kill between the two (old manifest, new trajectories) is found on loading, not misread.
+    """
     import datasets
     from imitation.data import serialize
 
     out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UserError(f"cannot write the demos to {out}: {error.strerror or error}") from None
     bars = datasets.is_progress_bar_enabled()
     datasets.disable_progress_bars()  # a bar for writing a handful of episodes is noise
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        serialize.save(out / TRAJECTORIES, demo_set.trajectories)
-        (out / MANIFEST).write_text(json.dumps(demo_set.manifest, indent=1))
-    except OSError as error:
-        raise UserError(f"cannot write the demos to {out}: {error.strerror or error}") from None
+        with atomic_path(out / TRAJECTORIES) as partial:
+            serialize.save(partial, demo_set.trajectories)
     finally:
         if bars:
             datasets.enable_progress_bars()
+    manifest = {**demo_set.manifest, DIGEST: trajectories_digest(demo_set.trajectories)}
+    atomic_write_json(out / MANIFEST, manifest, indent=1)
     if plot:
-        plot_demos(demo_set, out / PLOT)
+        with atomic_path(out / PLOT) as partial:
+            plot_demos(demo_set, partial)
 
 
 def load_demos(out_dir: str | os.PathLike) -> DemoSet:
-    """Read a folder written by :func:`build_demos`."""
-    from imitation.data import serialize
+    """Read a folder written by :func:`build_demos`.
 
+    Raises:
+        UserError: ``out_dir`` is not a demos folder, or its files are garbled, cut short or do not
+            belong together.
+    """
     out = Path(out_dir)
     manifest_path = out / MANIFEST
+    recover(out / TRAJECTORIES)
     if not manifest_path.is_file() or not (out / TRAJECTORIES).is_dir():
         raise UserError(f"{out}: not a demos folder (no {MANIFEST} and {TRAJECTORIES}/); build one with `watchdemo demos build`")
-    manifest = json.loads(manifest_path.read_text())
+    manifest = read_json(manifest_path)
     if manifest.get("format") != FORMAT:
         raise UserError(f"{manifest_path}: unknown format {manifest.get('format')!r}, expected {FORMAT!r}")
-    trajectories = list(serialize.load_with_rewards(out / TRAJECTORIES))
-    if len(trajectories) != len(manifest["demos"]):
-        raise UserError(f"{out}: {len(trajectories)} trajectories but {len(manifest['demos'])} demos in {MANIFEST}")
+    demos = manifest.get("demos")
+    if not isinstance(demos, list) or not all(isinstance(d, dict) and "replay_success" in d for d in demos):
+        raise UserError(f"{manifest_path}: no list of demos in it; build the demos again")
+    try:
+        trajectories = _read_trajectories(out / TRAJECTORIES)
+    except Exception as error:  # a damaged dataset fails in pyarrow's and datasets' many ways
+        raise UserError(f"{out / TRAJECTORIES}: unreadable ({one_line(error)}); build the demos again") from None
+    digest = trajectories_digest(trajectories)
+    if len(trajectories) != len(demos) or manifest.get(DIGEST, digest) != digest:
+        raise UserError(
+            f"{out}: {TRAJECTORIES}/ does not match {MANIFEST} (a build was cut short, or a file was changed); "
+            "build the demos again"
+        )
     return DemoSet(trajectories, manifest)
+
+
+def _read_trajectories(folder: Path) -> list[Any]:
+    """The trajectories in a dataset folder of ``imitation``'s ``serialize.save``, read column by column.
+
+    Not with ``serialize.load``: that decodes each step's ``infos`` with jsonpickle, which runs code
+    a crafted folder asks it to. Ours hold no infos, so that column is never read.
+    """
+    import datasets
+    from imitation.data.types import TrajectoryWithRew
+
+    dataset = datasets.load_from_disk(str(folder)).select_columns(["obs", "acts", "rews", "terminal"])
+    return [
+        TrajectoryWithRew(
+            obs=np.asarray(row["obs"], dtype=np.float32),
+            acts=np.asarray(row["acts"], dtype=np.float32),
+            infos=None,
+            terminal=bool(row["terminal"]),
+            rews=np.asarray(row["rews"], dtype=np.float32),
+        )
+        for row in dataset
+    ]
 
 
 def summary_table(demo_set: DemoSet) -> str:
@@ -282,8 +338,24 @@ def plot_demos(demo_set: DemoSet, path: str | os.PathLike) -> None:
 
 
 @dataclasses.dataclass
+class FoundDemo:
+    """A demo found in a session and placed in the robot's world, before it is replayed.
+
+    Attributes:
+        record: what ``demos.json`` keeps of it (session, rows, sources, timing, goal, paths,
+            corrections, spread; replay and truth figures are added when it is replayed).
+        path: the tool path to replay, ``(T, 3)`` world frame, one point per control step.
+        clock_s: the watch time of each of its datagrams (to line it up with a truth file).
+    """
+
+    record: dict[str, Any]
+    path: np.ndarray
+    clock_s: np.ndarray
+
+
+@dataclasses.dataclass
 class _SessionDemos:
-    demos: list[dict[str, Any]]
+    demos: list[FoundDemo]
     notes: list[str]
     info: dict[str, Any]
 
@@ -299,6 +371,7 @@ def _session_demos(
     """Find, pose and retarget the demos of one session (replay is the caller's)."""
     from watchdemo.pose.calibration import calibrate, require_left_wrist
     from watchdemo.pose.run import arm_lengths
+    from watchdemo.record.inspect import loss_line, loss_summary
     from watchdemo.record.session_io import read_session
 
     session = read_session(path)
@@ -318,6 +391,10 @@ def _session_demos(
         raise UserError(f"{path}: {error}") from None
     require_left_wrist(calibration, session.metadata.get("handedness"), str(path))
     notes.extend(calibration.notes)
+    origin_ns = int(session.receive_time_ns[0])
+    notes.extend([line] if (line := loss_line(session.lost, origin_ns)) else [])
+    lost_ranges = [(part.start_ns, part.end_ns) for part in session.lost.ranges if part.start_ns is not None]
+    received_ns = session.receive_time_ns[order]
     features = predictor.features(fields, upper, lower, calibration)
     # The model's windows do not reach back across a long gap in the data.
     sequence_start = np.zeros(len(fields), dtype=np.int64)
@@ -350,31 +427,32 @@ def _session_demos(
         if path_found is None:
             notes.append(f"demo at {begin:.1f} s does not end on a shelf board: skipped")
             continue
+        overlaps_loss = any(a <= received_ns[seg.stop - 1] and received_ns[seg.start] <= b for a, b in lost_ranges)
+        if overlaps_loss:
+            notes.append(f"demo at {begin:.1f} s spans data lost from the session file: check it before training on it")
         multimodal = float(np.mean(pose.multimodal[mine]))
         if multimodal > MULTIMODAL_WARN_FRACTION:
             notes.append(f"demo at {begin:.1f} s: the pose model was unsure between two arm poses {100 * multimodal:.0f}% of the time")
-        demos.append(
-            {
-                "session": str(path),
-                "rows": [int(order[seg.start]), int(order[seg.stop - 1]) + 1],
-                "segment_source": seg.source,
-                "goal_source": seg.goal_source,
-                "start_s": round(float(begin), 3),
-                "duration_s": round(float(times[seg.stop - 1] - times[seg.start]), 3),
-                "goal": np.round(path_found.goal, 4).tolist(),
-                "wrist_world": np.round(path_found.wrist_world, 4).tolist(),
-                "demo_wrist_world": np.round(path_found.demo_wrist_world, 4).tolist(),
-                "wrist_spread_m": round(float(np.mean(pose.wrist_spread[mine])), 4),
-                "multimodal_fraction": round(multimodal, 3),
-                "path_world": np.round(path_found.path, 4).tolist(),
-                "start_correction_m": round(path_found.start_correction_m, 4),
-                "goal_correction_m": round(path_found.goal_correction_m, 4),
-                "clearance_correction_m": round(path_found.clearance_correction_m, 4),
-                "time_scale": round(path_found.time_scale, 3),
-                "_path": path_found.path,
-                "_clock": times[rows],
-            }
-        )
+        record = {
+            "session": str(path),
+            "rows": [int(order[seg.start]), int(order[seg.stop - 1]) + 1],
+            "segment_source": seg.source,
+            "goal_source": seg.goal_source,
+            "start_s": round(float(begin), 3),
+            "duration_s": round(float(times[seg.stop - 1] - times[seg.start]), 3),
+            "goal": np.round(path_found.goal, 4).tolist(),
+            "wrist_world": np.round(path_found.wrist_world, 4).tolist(),
+            "demo_wrist_world": np.round(path_found.demo_wrist_world, 4).tolist(),
+            "wrist_spread_m": round(float(np.mean(pose.wrist_spread[mine])), 4),
+            "multimodal_fraction": round(multimodal, 3),
+            "overlaps_lost_data": overlaps_loss,
+            "path_world": np.round(path_found.path, 4).tolist(),
+            "start_correction_m": round(path_found.start_correction_m, 4),
+            "goal_correction_m": round(path_found.goal_correction_m, 4),
+            "clearance_correction_m": round(path_found.clearance_correction_m, 4),
+            "time_scale": round(path_found.time_scale, 3),
+        }
+        demos.append(FoundDemo(record, path_found.path, times[rows]))
     info = {
         "placement": session.placement.to_dict(),
         "arm_lengths_m": [upper, lower],
@@ -382,6 +460,7 @@ def _session_demos(
         "datagrams": int(len(fields)),
         "seconds": round(float(times[-1] - times[0]), 2),
         "complete": bool(session.complete),
+        **loss_summary(session.lost, origin_ns),
     }
     return _SessionDemos(demos, notes, info)
 
@@ -426,16 +505,10 @@ class _Truth:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> _Truth:
-        path = Path(path)
-        if not path.exists() and path.with_name(path.name + ".npz").is_file():
-            path = path.with_name(path.name + ".npz")  # ``watch --truth T`` writes T.npz, as NumPy does
-        try:
-            with np.load(path) as data:
-                clock = np.zeros((len(data["watch_clock"]), protocol.IMU_INDEX["nano"] + 1))
-                clock[:, 1:5] = data["watch_clock"]
-                return cls(protocol.watch_time_s(clock.astype(np.float32)), np.asarray(data["wrist_world"]))
-        except (OSError, KeyError, ValueError) as error:
-            raise UserError(f"{path}: not a virtual-watch truth file ({error})") from None
+        from watchdemo.sim.virtual_session import read_truth
+
+        truth = read_truth(path)
+        return cls(truth.watch_time_s(), truth["wrist_world"])
 
     def compare(self, clock_s: np.ndarray, demo_wrist: np.ndarray, pose_wrist: np.ndarray) -> dict[str, Any]:
         """The true wrist path at the same datagrams and its mean distance (cm) to the demo's wrist

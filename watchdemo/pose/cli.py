@@ -51,7 +51,8 @@ def _positive(text: str) -> float:
 
 def _model_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", type=Path, default=None, metavar="MODEL.pt",
-                        help="pose model file (default: the model shipped with the package)")
+                        help="pose model file, or wearmocap-2023-12 for the seed authors' model trained on real "
+                             "people (default: the model shipped with the package)")
 
 
 def _data_options(parser: argparse.ArgumentParser, subjects: int, what: str) -> None:
@@ -280,7 +281,7 @@ def _run(args: argparse.Namespace) -> int:
     print(f"wrote /pose channels for {report.datagrams} datagrams to {report.path} in {time.monotonic() - started:.1f} s "
           f"(calibration: {report.calibration_source}; arms {report.upper_arm_m:.3f} / {report.lower_arm_m:.3f} m; "
           f"{100 * report.multimodal_share:.1f}% multimodal)")
-    for note in report.calibration_notes:
+    for note in (*report.calibration_notes, *([report.loss_note] if report.loss_note else [])):
         print(f"note: {note}", file=sys.stderr)
     return 0
 

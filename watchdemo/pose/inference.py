@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from watchdemo.core.errors import UserError
+from watchdemo.core.errors import UserError, one_line
 from watchdemo.pose.calibration import Calibration, calibrate, calibration_from_fields
 from watchdemo.pose.features import WATCH_FEATURES, session_features, window_indices
 from watchdemo.pose.models import PoseModel
@@ -89,10 +89,18 @@ class PosePredictor:
     def __init__(self, model: PoseModel, metadata: dict | None = None):
         self.model = model.eval()
         self.metadata = dict(metadata or {})
+        #: Factor on the MC samples' spread, fitted on validation subjects so that the 90% region
+        #: holds the truth 90% of the time (``experiments/calibrate_spread.py``); 1 if never fitted.
+        self.spread_scale = float(self.metadata.get("spread_scale", 1.0))
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> PosePredictor:
-        """Load a model file, by default the one shipped in the package."""
+        """Load a model file, by default the one shipped in the package; ``wearmocap-2023-12`` names
+        the seed authors' real-data model (:mod:`watchdemo.pose.wearmocap_model`)."""
+        if path is not None and str(path) == "wearmocap-2023-12":
+            from watchdemo.pose.wearmocap_model import WearMoCapPredictor
+
+            return WearMoCapPredictor.load()
         if path is None:
             path = Path(str(resources.files("watchdemo.pose").joinpath(DEFAULT_MODEL)))
         path = Path(path)
@@ -100,8 +108,8 @@ class PosePredictor:
             raise UserError(f"{path}: no such model file (train one with `watchdemo pose train`)")
         try:
             model, metadata = PoseModel.load(path)
-        except (ValueError, RuntimeError, KeyError, TypeError) as error:
-            raise UserError(f"{path}: not a usable pose model ({error})") from None
+        except Exception as error:  # a garbled or cut file fails in any of torch's many ways (never running code)
+            raise UserError(f"{path}: not a usable pose model ({one_line(error)})") from None
         return cls(model, metadata)
 
     @property
@@ -154,14 +162,17 @@ class PosePredictor:
         rows = np.arange(len(features)) if rows is None else np.asarray(rows)
         upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
         lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
-        trunk = self._trunk_features(torch.from_numpy(np.ascontiguousarray(features, dtype=np.float32)), sequence_start, rows)
+        features = np.ascontiguousarray(features[:, : self.model.config.n_features], dtype=np.float32)
+        trunk = self._trunk_features(torch.from_numpy(features), sequence_start, rows)
         masks = self.model.dropout_masks(mc_samples) if mc_samples > 0 else None
         parts = []
         chunk = max(_HEAD_BATCH // max(mc_samples, 1), 1)
         for first in range(0, len(rows), chunk):
             ends = rows[first : first + chunk]
             values = self.model.sample_head(trunk[first : first + chunk], mc_samples, masks)
-            parts.append(_summarise(self.model.config.target, values, upper[ends], lower[ends], return_samples))
+            parts.append(
+                _summarise(self.model.config.target, values, upper[ends], lower[ends], return_samples, self.spread_scale)
+            )
         return _concatenate(parts)
 
     @torch.no_grad()
@@ -242,7 +253,7 @@ class StreamingPredictor:
             trunk = model.trunk(torch.from_numpy(np.stack(self._rows))[None])
         values = model.sample_head(trunk, self.mc_samples)
         upper, lower = self._lengths
-        return _summarise(model.config.target, values, upper, lower, return_samples)
+        return _summarise(model.config.target, values, upper, lower, return_samples, self.predictor.spread_scale)
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")
@@ -286,16 +297,26 @@ def _masked_var(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.where(mask, (values - mean[:, None]) ** 2, 0.0).sum(axis=1) / np.maximum(count, 1)
 
 
-def _summarise(target: str, values: torch.Tensor, upper_len, lower_len, return_samples: bool) -> PoseResult:
-    """Positions, spread and multimodality of target samples ``(S, B, size)``."""
+def _summarise(
+    target: str, values: torch.Tensor, upper_len, lower_len, return_samples: bool, spread_scale: float = 1.0
+) -> PoseResult:
+    """Positions, spread and multimodality of target samples ``(S, B, size)``.
+
+    The samples are widened about their mean by ``spread_scale`` (the calibrated spread), so the
+    returned samples and standard deviations agree; multimodality is judged on the draws themselves.
+    """
     elbow, wrist = decode_positions(target, values.numpy(), upper_len[None], lower_len[None])
     elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
+    modes = multimodal(wrist)
+    wrist_mean, elbow_mean = wrist.mean(axis=1), elbow.mean(axis=1)
+    wrist = wrist_mean[:, None] + spread_scale * (wrist - wrist_mean[:, None])
+    elbow = elbow_mean[:, None] + spread_scale * (elbow - elbow_mean[:, None])
     return PoseResult(
-        wrist_mean=wrist.mean(axis=1),
-        elbow_mean=elbow.mean(axis=1),
+        wrist_mean=wrist_mean,
+        elbow_mean=elbow_mean,
         wrist_std=wrist.std(axis=1),
         elbow_std=elbow.std(axis=1),
-        multimodal=multimodal(wrist),
+        multimodal=modes,
         wrist_samples=wrist.astype(np.float32) if return_samples else None,
         elbow_samples=elbow.astype(np.float32) if return_samples else None,
     )

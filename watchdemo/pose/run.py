@@ -17,18 +17,19 @@ Running again replaces the ``/pose`` channels of an earlier run.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 import os
-import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
 
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import atomic_path
 from watchdemo.pose.calibration import calibrate, require_left_wrist
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PosePredictor
 from watchdemo.pose.scene import arm_scene, body_transform
+from watchdemo.record.inspect import loss_line, loss_summary
 from watchdemo.record.protocol import time_order
 from watchdemo.record.session_io import SessionWriter, copy_messages, read_session
 
@@ -76,6 +77,9 @@ class RunReport:
     lower_arm_m: float
     calibration_source: str
     calibration_notes: tuple[str, ...]
+    loss_note: str | None  #: what the source file had lost, in one line (None: nothing)
+    lost_seconds: float
+    lost_messages: int
     mc_samples: int
     multimodal_share: float
 
@@ -92,7 +96,7 @@ def run_pose(
 ) -> RunReport:
     """Estimate the arm pose of every datagram of ``src`` and write the ``/pose`` channels.
 
-    ``dst`` defaults to ``src`` itself (rewritten through a temporary file). Arm lengths default to
+    ``dst`` defaults to ``src`` itself; either way it is replaced atomically (a kill leaves the old file). Arm lengths default to
     the session metadata's, then to :data:`DEFAULT_UPPER_ARM_M` and :data:`DEFAULT_LOWER_ARM_M`.
     """
     src = Path(src)
@@ -109,6 +113,7 @@ def run_pose(
     result = predictor.predict_session(
         fields, upper, lower, mc_samples=mc_samples, calibration=calibration, return_samples=samples
     )
+    origin_ns = int(session.receive_time_ns[0])
     pose_metadata = {
         "model": predictor.metadata.get("name", "default"),
         "calibration": dataclasses.asdict(calibration),
@@ -118,16 +123,10 @@ def run_pose(
     }
     metadata = {key: value for key, value in session.metadata.items() if key != "complete"}
     metadata["pose"] = pose_metadata
-    handle, temporary = tempfile.mkstemp(suffix=".mcap", dir=dst.parent)
-    os.close(handle)
-    try:
-        with SessionWriter(temporary, metadata) as writer:
-            copy_messages(session.messages, writer, skip_prefix="/pose/")
-            _write_pose(writer, session.placement, times_ns, result, progress)
-        os.replace(temporary, dst)
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
+    metadata["source_lost"] = loss_summary(session.lost, origin_ns)
+    with atomic_path(dst) as partial, SessionWriter(partial, metadata) as writer:
+        copy_messages(session.messages, writer, skip_prefix="/pose/")
+        _write_pose(writer, session.placement, times_ns, result, progress)
     return RunReport(
         path=dst,
         datagrams=len(fields),
@@ -135,6 +134,9 @@ def run_pose(
         lower_arm_m=lower,
         calibration_source=calibration.source,
         calibration_notes=calibration.notes,
+        loss_note=loss_line(session.lost, origin_ns),
+        lost_seconds=session.lost.lost_seconds,
+        lost_messages=session.lost.lost_messages,
         mc_samples=mc_samples,
         multimodal_share=float(result.multimodal.mean()),
     )

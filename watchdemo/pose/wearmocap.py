@@ -1,8 +1,8 @@
 """The seed authors' CSV format (their watch-only data set): import for training, export of ours.
 
-Column names are those of ``reference/wearmocap-dataset.md``. Their body frame is left-handed:
-X along the right arm in a T-pose, Y up, Z forward, origin at the hip. Ours (DESIGN.md) is
-right-handed: x forward, y left, z up, origin at the left shoulder. The conversion happens here
+Column names are those of the authors' own description of their data set. Their body frame is
+left-handed: X along the right arm in a T-pose, Y up, Z forward, origin at the hip. Ours
+(``docs/frames-and-files.md``) is right-handed: x forward, y left, z up, origin at the left shoulder. The conversion happens here
 and nowhere else:
 
 - vectors: ``v_ours = M v_theirs`` with ``M`` mapping (X, Y, Z) to (-y, z, x); positions are taken
@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from watchdemo.core.errors import UserError
+from watchdemo.core.errors import UserError, one_line
+from watchdemo.core.files import atomic_path
 from watchdemo.core.rotations import matrix_to_sixd, sixd_to_matrix
 from watchdemo.pose.dataset import PoseDataset
 
@@ -62,6 +63,20 @@ EXPORT_BONE_P = np.diag([-1.0, 1.0, 1.0])
 EXPORT_SHOULDER_FROM_HIP = np.array([-0.17, 0.45, 0.0])
 
 
+def to_their_sixd(m: np.ndarray) -> np.ndarray:
+    """The authors' 6-D layout of rotation matrices ``(..., 3, 3)``: the first two columns read row by
+    row, ``[r11, r12, r21, r22, r31, r32]`` (their ``rot_mat_1x9_to_six_drr_1x6``); ours reads them
+    column by column (:func:`watchdemo.core.rotations.matrix_to_sixd`)."""
+    m = np.asarray(m, dtype=float)
+    return m[..., :, :2].reshape(*m.shape[:-2], 6)
+
+
+def from_their_sixd(d: np.ndarray) -> np.ndarray:
+    """Rotation matrices from the authors' 6-D layout (Gram-Schmidt, as :func:`to_their_sixd` reads)."""
+    d = np.asarray(d, dtype=float)
+    return sixd_to_matrix(d[..., [0, 2, 4, 1, 3, 5]])
+
+
 def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """The columns of one CSV file as float arrays; raises :class:`UserError` if any are missing."""
     path = Path(path)
@@ -72,12 +87,19 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
             rows = [row for row in reader if row]
     except OSError as error:
         raise UserError(f"cannot read {path}: {error.strerror or error}") from None
+    except (UnicodeDecodeError, csv.Error) as error:  # bytes that are not text, a NUL, a broken quote
+        raise UserError(f"{path}: not a CSV text file ({one_line(error)})") from None
     if header is None:
         raise UserError(f"{path}: empty file, expected the seed authors' CSV columns")
     header = [name.strip() for name in header]
     missing = [name for name in COLUMNS if name not in header]
     if missing:
         raise UserError(f"{path}: not in the seed authors' format, missing columns {', '.join(missing[:6])}")
+    for number, row in enumerate(rows, 1):
+        if len(row) != len(header):
+            raise UserError(
+                f"{path}: data row {number} has {len(row)} values, the header {len(header)}: the file is cut short or garbled"
+            )
     try:
         table = np.array(rows, dtype=np.float64)
     except ValueError:
@@ -94,11 +116,11 @@ def import_csv(path: str | os.PathLike, subject: int = 0) -> PoseDataset:
     shoulder = block("gt_uarm_orig_cal_", _XYZ)
     elbow_t = block("gt_larm_orig_cal_", _XYZ) - shoulder
     wrist_t = block("gt_hand_orig_cal_", _XYZ) - shoulder
-    upper_t = sixd_to_matrix(block("gt_uarm_6drr_cal_", "123456"))
-    lower_t = sixd_to_matrix(block("gt_larm_6drr_cal_", "123456"))
+    upper_t = from_their_sixd(block("gt_uarm_6drr_cal_", "123456"))
+    lower_t = from_their_sixd(block("gt_larm_6drr_cal_", "123456"))
     upper = M @ upper_t @ _bone_permutation(upper_t, elbow_t)
     lower = M @ lower_t @ _bone_permutation(lower_t, wrist_t - elbow_t)
-    watch = M @ sixd_to_matrix(block("sw_6drr_cal_", "123456")) @ S
+    watch = M @ from_their_sixd(block("sw_6drr_cal_", "123456")) @ S
     features = np.concatenate(
         [
             columns["sw_dt"][:, None],
@@ -159,17 +181,17 @@ def _write_recording(path: Path, data: PoseDataset, rows: slice) -> None:
             dt[:, None],
             np.stack([clock // 3600 % 24, clock // 60 % 60, np.floor(clock % 60), np.round(clock % 1 * 1e9)], axis=1),
             features[:, 1:13],
-            matrix_to_sixd(watch_t),
+            to_their_sixd(watch_t),
             features[:, 19:20],
-            matrix_to_sixd(to_theirs(lower)),
-            matrix_to_sixd(to_theirs(upper)),
+            to_their_sixd(to_theirs(lower)),
+            to_their_sixd(to_theirs(upper)),
             wrist @ M + shoulder,  # rows: (M.T @ v).T == v @ M
             elbow @ M + shoulder,
             shoulder,
         ],
         axis=1,
     )
-    with open(path, "w", newline="") as stream:
+    with atomic_path(path) as partial, open(partial, "w", newline="") as stream:
         writer = csv.writer(stream)
         writer.writerow(COLUMNS)
         writer.writerows([f"{v:.9g}" for v in row] for row in table)

@@ -28,12 +28,13 @@ def summarize(data: SessionData) -> dict[str, Any]:
     summary: dict[str, Any] = {
         "path": str(data.path),
         "complete": data.complete,
-        **_loss(data.lost, int(data.receive_time_ns[0]) if len(data.receive_time_ns) else None),
+        **loss_summary(data.lost, int(data.receive_time_ns[0]) if len(data.receive_time_ns) else None),
         "duration_s": duration_s,
         "samples": len(data.fields),
         "mean_rate_hz": (len(times_s) - 1) / duration_s if duration_s > 0 else 0.0,
         "gaps": [{"at_s": float(times_s[i]), "length_s": float(intervals[i])} for i in gap_at],
         "rejected": metadata.get("rejected", {}),
+        "paired": metadata.get("paired", {}),
         "clock_backwards": metadata.get("clock_backwards", 0),
         "calibration": _calibration(data.fields),
         "placement": data.placement.to_dict(),
@@ -45,8 +46,22 @@ def summarize(data: SessionData) -> dict[str, Any]:
     return summary
 
 
-def _loss(lost: Loss, origin_ns: int | None) -> dict[str, Any]:
-    """What was lost, JSON-able; times in seconds from ``origin_ns`` (the first sample), as the gaps'."""
+def loss_line(lost: Loss, origin_ns: int | None) -> str | None:
+    """One line on what was lost (None when nothing was): for the notes of any stage that reads a session."""
+    if not (lost.damaged or lost.truncated):
+        return None
+    summary = loss_summary(lost, origin_ns)
+    what = " and ".join(word for word, flag in (("damaged", lost.damaged), ("cut short", lost.truncated)) if flag)
+    where = ", ".join(
+        f"{part['start_s']:.2f}-{part['end_s']:.2f} s" for part in summary["lost_ranges"] if part["start_s"] is not None
+    )
+    count = f"{'' if lost.exact else '~'}{lost.lost_messages}"
+    return f"{what}: lost {lost.lost_seconds:.2f} s, {count} messages{' at ' + where if where else ''}; the rest was used"
+
+
+def loss_summary(lost: Loss, origin_ns: int | None) -> dict[str, Any]:
+    """What was lost, JSON-able (the loss keys of ``inspect --json``, for any stage that reports them);
+    times in seconds from ``origin_ns`` (the first sample, as the gaps'), or from the first loss."""
     starts = [part.start_ns for part in lost.ranges if part.start_ns is not None]
     origin = origin_ns if origin_ns is not None else min(starts, default=0)
     return {
@@ -104,6 +119,8 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"  rejected     {total_rejected}" + (f" ({reasons})" if reasons else ""),
         f"  clock back   {summary['clock_backwards']}",
     ]
+    if summary["paired"]:
+        lines.append("  paired       " + ", ".join(f"{stream} {source}" for stream, source in summary["paired"].items()))
     calibration = summary["calibration"]
     if calibration["calibrated"]:
         quaternion = ", ".join(f"{v:.4f}" for v in calibration["quaternion_wxyz"])

@@ -1,6 +1,6 @@
 """Sessions on disk: the MCAP channels, schemas and metadata of a recording, written and read back.
 
-A session file holds (see DESIGN.md):
+A session file holds (see ``docs/frames-and-files.md``):
 
 - ``/watch/imu_raw``: each accepted IMU datagram's 112 bytes, verbatim; log time = host receive time.
 - ``/watch/imu``: the same sample decoded, JSON with a JSON Schema, for Foxglove and other viewers.
@@ -82,7 +82,7 @@ AUDIO_RAW_ENCODING = "pcm-s16le-mono-44000"
 IMU_SCHEMA_NAME = "watchdemo.WatchImu"
 IMU_SCHEMA: dict[str, Any] = {
     "title": IMU_SCHEMA_NAME,
-    "description": "One IMU datagram of the watch app, decoded; see reference/watch-protocol.md.",
+    "description": "One IMU datagram of the watch app, decoded; see docs/watch-protocol.md.",
     "type": "object",
     "properties": {name: {"type": "number", "description": doc} for name, doc in protocol.IMU_FIELD_DOCS},
     "required": list(protocol.IMU_FIELDS),
@@ -114,6 +114,8 @@ STATUS_SCHEMA: dict[str, Any] = {
         "clock_backwards": {"type": "integer"},
         "audio_datagrams": {"type": "integer"},
         "calibrated": {"type": "boolean"},
+        "paired": {"type": "object", "additionalProperties": {"type": "string"},
+                   "description": "HOST:PORT each stream (imu, audio) was paired with"},
     },
 }
 
@@ -236,6 +238,17 @@ class SessionWriter:
         self._writer.finish()
         self._file.close()
 
+    def abandon(self) -> None:
+        """Close the file as it stands, without the final metadata and summary: for when writing
+        failed (a full disk). What was flushed before stays readable, as after a kill. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:  # the buffered tail cannot be written either; the descriptor is closed all the same
+            pass
+
     def __enter__(self) -> SessionWriter:
         return self
 
@@ -279,7 +292,8 @@ class Damage:
             estimate from its size), else None.
         end_ns: the same for the time they came before.
         messages: messages lost: the count in the chunk's message index where that survived
-            (``exact``), else the good chunks' message rate times the lost time.
+            (``exact``), else estimated from the intact chunks' messages per byte (of the file, or
+            of the uncompressed size the chunk's header gives).
         exact: whether ``messages`` is a count rather than an estimate.
         cut: the file ends inside these bytes (the recording was cut short) rather than damaged.
     """
@@ -305,8 +319,8 @@ class Loss:
 
     Attributes:
         damage: every unreadable stretch, in file order.
-        truncated: the file ends before the end of its data section: the recording was cut short
-            (by a crash or a kill); what was never written is not counted.
+        truncated: the file ends before its footer: the writer never finished it (a crash or a
+            kill cut the recording short); what was never written is not counted.
         unknown_channel_messages: messages of intact chunks whose channel definition was lost
             (only where both the defining chunk and the summary are damaged).
     """
@@ -766,7 +780,7 @@ class _Scan:
     def __iter__(self) -> Iterator[RecordedMessage | Metadata]:
         buf = memoryview(self.path.read_bytes())
         summary = _read_summary(buf)
-        schemas, channels = (dict(summary[0]), dict(summary[1])) if summary else ({}, {})
+        schemas, channels = summary or ({}, {})
         ledger = _Ledger(buf, summary is not None)
         for offset, end, record in _walk(buf):
             ledger.note(offset, end, record)

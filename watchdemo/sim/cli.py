@@ -147,10 +147,7 @@ def _watch(args: argparse.Namespace) -> int:
         app_version=args.app_version,
     )
     if args.truth is not None:
-        try:
-            session.save_truth(args.truth)
-        except OSError as error:
-            raise UserError(f"cannot write {args.truth}: {error.strerror or error}") from None
+        session.save_truth(args.truth)
     audio = _microphone(args, session)
     host, port = args.to
     duration = session.send_time_s[-1] / args.speed if len(session.send_time_s) else 0.0

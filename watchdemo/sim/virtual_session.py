@@ -10,14 +10,24 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import json
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from watchdemo.core.errors import UserError, one_line
+from watchdemo.core.files import atomic_path
 from watchdemo.core.placement import DEFAULT_PLACEMENT, Placement
 from watchdemo.core.rotations import matrix_to_quat
-from watchdemo.record.protocol import CAL_QUAT, CLOCK, CONVENTIONS, IMU_INDEX
+from watchdemo.record.protocol import (
+    CAL_QUAT,
+    CLOCK,
+    CONVENTIONS,
+    IMU_INDEX,
+    watch_time_s,
+)
 from watchdemo.sim.sensors import (
     MIRROR,
     UNCALIBRATED_FORWARD,
@@ -70,25 +80,38 @@ class VirtualSession:
         }
 
     def write_recording(
-        self, path: str | Path, *, events: bool = True, metadata: dict[str, Any] | None = None, start_ns: int = 0
+        self,
+        path: str | Path,
+        *,
+        events: bool = True,
+        metadata: dict[str, Any] | None = None,
+        start_ns: int = 0,
+        chunk_every_s: float | None = None,
     ) -> Path:
         """Write this session as ``watchdemo record`` would have recorded it (no loss, no UDP).
 
         Datagrams go in at their send times after ``start_ns``; ``events`` also writes the demos'
-        ``/demo/events`` markers; ``metadata`` is merged over :meth:`recording_metadata`.
+        ``/demo/events`` markers; ``metadata`` is merged over :meth:`recording_metadata`;
+        ``chunk_every_s`` closes a chunk that often, as the recorder's flushes do (default: the
+        writer's chunk size).
         """
         from watchdemo.record.protocol import encode_imu
         from watchdemo.record.session_io import SessionWriter
 
         with SessionWriter(path, {**self.recording_metadata(), **(metadata or {})}) as writer:
+            next_chunk_s = chunk_every_s
             for t, row in zip(self.send_time_s, self.fields):
+                while next_chunk_s is not None and t >= next_chunk_s:
+                    writer.flush()
+                    next_chunk_s += chunk_every_s
                 writer.write_imu(start_ns + int(t * 1e9), encode_imu(row))
             for event in self.events if events else ():
                 writer.write_event(start_ns + int(event["t"] * 1e9), event["kind"], event["goal"])
         return Path(path)
 
-    def save_truth(self, path: str | Path) -> None:
-        """Write the ground truth as ``.npz``: truth arrays, world-frame positions, subject, placement.
+    def save_truth(self, path: str | Path) -> Path:
+        """Write the ground truth as ``.npz`` (atomically; ``.npz`` is added to a name without it, as NumPy
+        does) and return the file's path: truth arrays, world-frame positions, subject, placement.
 
         Arrays: everything in :attr:`truth`, plus ``elbow_world``, ``wrist_world``,
         ``shoulder_world``, ``watch_clock`` (hour, minute, second, nano per datagram, as sent),
@@ -101,17 +124,67 @@ class VirtualSession:
             "events": self.events,
             "phases": PHASES,
         }
-        np.savez_compressed(
-            path,
-            **self.truth,
-            elbow_world=self.placement.body_to_world(self.truth["elbow"]),
-            wrist_world=self.placement.body_to_world(self.truth["wrist"]),
-            shoulder_world=self.placement.body_to_world(self.truth["shoulder"]),
-            watch_clock=self.fields[:, CLOCK],
-            send_time_s=self.send_time_s,
-            goals_world=self.goals_world,
-            meta=np.array(json.dumps(meta)),
-        )
+        path = Path(path)
+        path = path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+        with atomic_path(path) as partial:
+            np.savez_compressed(
+                partial,
+                **self.truth,
+                elbow_world=self.placement.body_to_world(self.truth["elbow"]),
+                wrist_world=self.placement.body_to_world(self.truth["wrist"]),
+                shoulder_world=self.placement.body_to_world(self.truth["shoulder"]),
+                watch_clock=self.fields[:, CLOCK],
+                send_time_s=self.send_time_s,
+                goals_world=self.goals_world,
+                meta=np.array(json.dumps(meta)),
+            )
+        return path
+
+
+#: Arrays every truth file holds (the later stages read these).
+TRUTH_ARRAYS = ("t", "wrist", "demo", "watch_clock", "wrist_world", "goals_world")
+
+
+@dataclasses.dataclass(frozen=True)
+class Truth:
+    """A truth file read back (see :meth:`VirtualSession.save_truth`): its arrays and its meta."""
+
+    arrays: dict[str, np.ndarray]
+    meta: dict[str, Any]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    @property
+    def placement(self) -> Placement:
+        return Placement.from_dict(self.meta["placement"])
+
+    def watch_time_s(self) -> np.ndarray:
+        """The watch-clock time of each datagram, as :func:`watchdemo.record.protocol.watch_time_s` reads a recording's."""
+        clock = np.zeros((len(self.arrays["watch_clock"]), len(IMU_INDEX)), dtype=np.float32)
+        clock[:, CLOCK] = self.arrays["watch_clock"]
+        return watch_time_s(clock)
+
+
+def read_truth(path: str | Path) -> Truth:
+    """Read a truth file; ``path`` may leave out the ``.npz`` that NumPy adds when writing.
+
+    Raises:
+        UserError: the file is missing or is not a truth file.
+    """
+    path = Path(path)
+    if not path.exists() and path.with_name(path.name + ".npz").is_file():
+        path = path.with_name(path.name + ".npz")  # ``watch --truth T`` writes T.npz
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: np.asarray(data[name]) for name in data.files if name != "meta"}
+            meta = json.loads(str(data["meta"]))
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as error:  # missing, garbled, cut
+        raise UserError(f"{path}: not a virtual-watch truth file ({one_line(error)})") from None
+    missing = [name for name in TRUTH_ARRAYS if name not in arrays]
+    if missing:
+        raise UserError(f"{path}: not a virtual-watch truth file (no {', '.join(missing)})")
+    return Truth(arrays, meta)
 
 
 def subject_to_dict(subject: Subject) -> dict[str, Any]:
