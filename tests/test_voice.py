@@ -180,3 +180,19 @@ def test_watch_say_needs_seconds_and_a_phrase(capsys):
 def test_a_phrase_past_the_session_end_is_refused(capsys):
     assert main(["watch", "--seconds", "2", "--say", "30:open gripper", "--quiet"]) == 2
     assert "does not fit in the" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "kinds, trusted",
+    [
+        (["start", "stop", "start", "discard"], True),
+        (["start", "stop", "start"], False),  # the last 'end demo' was missed
+        (["start", "start", "stop"], False),  # an 'end demo' in between was missed
+        (["stop", "start", "stop"], False),  # a 'start demo' was missed
+        ([], False),
+    ],
+)
+def test_spoken_markers_are_trusted_only_when_none_was_missed(kinds, trusted):
+    from watchdemo.demos.dataset import _paired
+
+    assert _paired([{"kind": kind} for kind in kinds]) is trusted

@@ -473,10 +473,23 @@ def _markers(session: Any) -> tuple[list[dict[str, Any]], str | None]:
         from watchdemo.record.voice import MARKER_PHRASES, voice_events
 
         spoken = voice_events(session)
-        if any(e["kind"] == "start" for e in spoken):
-            said = ", ".join(f"{sum(e['kind'] == kind for e in spoken)} '{phrase}'" for kind, phrase in MARKER_PHRASES.items())
+        said = ", ".join(f"{sum(e['kind'] == kind for e in spoken)} '{phrase}'" for kind, phrase in MARKER_PHRASES.items())
+        if _paired(spoken):
             return spoken, f"markers came from voice (heard {said}), not from /demo/events"
+        if spoken:
+            return [], f"spoken markers do not pair up (heard {said}): a phrase was missed, so demos were found from rests"
     return sorted(events, key=lambda e: e["t_ns"]), None
+
+
+def _paired(events: list[dict[str, Any]]) -> bool:
+    """Whether markers come as start, then stop or discard, again and again: none was missed.
+
+    The recogniser misses phrases (``experiments/voice_commands.py``); a missed 'end demo' would
+    drop a demo, so markers that do not pair up are not trusted at all.
+    """
+    kinds = [e["kind"] for e in events]
+    starts, ends = kinds[::2], kinds[1::2]
+    return len(starts) == len(ends) > 0 and set(starts) == {"start"} and set(ends) <= {"stop", "discard"}
 
 
 def _segments(
