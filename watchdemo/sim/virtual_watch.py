@@ -37,6 +37,8 @@ class StreamReport:
         audio_sent: audio datagrams sent.
         seconds: wall-clock time the stream took.
         dropped_mask: ``(N,)`` bool, which rows of the session were withheld.
+        sent_ns: ``(N,)`` host time (``time.time_ns``) each row was sent at; 0 for rows not sent
+            (withheld, or after a stop): what end-to-end latencies are measured from.
     """
 
     sent: int
@@ -44,6 +46,7 @@ class StreamReport:
     audio_sent: int
     seconds: float
     dropped_mask: np.ndarray
+    sent_ns: np.ndarray
 
 
 def resolve_udp(host: str, port: int) -> tuple[int, tuple]:
@@ -102,6 +105,7 @@ def stream_session(
     order = np.argsort(times, kind="stable")
     is_audio = order >= len(imu_times)
     sent = audio_sent = 0
+    sent_ns = np.zeros(len(datagrams), dtype=np.int64)
     with socket.socket(family, socket.SOCK_DGRAM) as sock, tqdm(
         total=len(datagrams), unit="datagram", disable=not progress, mininterval=0.5
     ) as bar:
@@ -117,11 +121,13 @@ def stream_session(
                 audio_sent += 1
                 continue
             if not dropped[index]:
+                sent_ns[index] = time.time_ns()
                 sock.sendto(datagrams[index].tobytes(), imu_address)
                 sent += 1
             bar.update(1)
         seconds = time.perf_counter() - start
-    return StreamReport(sent=sent, dropped=int(dropped.sum()), audio_sent=audio_sent, seconds=seconds, dropped_mask=dropped)
+    return StreamReport(sent=sent, dropped=int(dropped.sum()), audio_sent=audio_sent, seconds=seconds, dropped_mask=dropped,
+                        sent_ns=sent_ns)
 
 
 def _audio_datagrams(session: StreamableSession, audio: np.ndarray | None) -> list[bytes]:
