@@ -9,6 +9,7 @@ not bound to port 46000, so a recorder on the same machine can have that port.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import socket
 import threading
@@ -69,6 +70,7 @@ def stream_session(
     audio: np.ndarray | None = None,
     progress: bool = False,
     stop: threading.Event | None = None,
+    sock: socket.socket | None = None,
 ) -> StreamReport:
     """Send a session's datagrams in real time (``speed`` times faster) to ``to`` = (host, port).
 
@@ -83,6 +85,9 @@ def stream_session(
             as long as the session, :func:`watchdemo.sim.speech.speech_track` with nothing said).
         progress: show a progress bar on standard error.
         stop: set it to end the stream early.
+        sock: a UDP socket to send from, kept open by the caller, so that several calls reach the
+            recorder from one source, as the app's one socket does (default: a new one per call,
+            which a recorder paired with an earlier call rejects).
     """
     if speed <= 0:
         raise UserError(f"speed must be positive, got {speed}")
@@ -106,7 +111,9 @@ def stream_session(
     is_audio = order >= len(imu_times)
     sent = audio_sent = 0
     sent_ns = np.zeros(len(datagrams), dtype=np.int64)
-    with socket.socket(family, socket.SOCK_DGRAM) as sock, tqdm(
+    own = sock is None
+    sock = socket.socket(family, socket.SOCK_DGRAM) if own else sock
+    with contextlib.closing(sock) if own else contextlib.nullcontext(sock), tqdm(
         total=len(datagrams), unit="datagram", disable=not progress, mininterval=0.5
     ) as bar:
         start = time.perf_counter()

@@ -1,0 +1,1 @@
+"""The live use case: the watch's arm pose drives a robot, spoken commands interrupt and guide it."""

@@ -1,0 +1,123 @@
+"""From each live pose estimate to the robot's follow target, or a reason to hold still.
+
+The robot follows the wrist only while the estimate can be trusted. Each datagram's estimate is
+checked in three steps, and a failing one leaves the target where it was (the robot holds at the
+last trusted target):
+
+1. The spread: the wrist's MC samples spread wider than :data:`MAX_SPREAD_M`.
+2. The modes: the samples form two clusters (the watch cannot tell two poses apart).
+3. The workspace: the mapped wrist lies outside the box the robot may be led into.
+
+A trusted estimate is smoothed (one pole, :data:`SMOOTHING_S`): the MC mean of one datagram
+jitters by a few millimetres, which a person holding still would see as a trembling tool. When no
+datagram has come for :data:`STALL_S`, :meth:`FollowGate.target` returns None: the stream stalled,
+and the robot must stop where it is rather than finish the last motion it was sent.
+
+What is geometrically safe (the table, the tray) and how fast the tool may move is the scene's
+business (:meth:`watchdemo.envs.intervention.InterventionScene.safe_target`); the gate decides
+only whether the person's arm is known well enough to follow.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from watchdemo.core.placement import Placement
+
+#: A stream this long without a datagram has stalled (the app sends every 12 ms on average).
+STALL_S = 0.2
+#: Wider wrist spreads (RMS distance of the MC samples from their mean) are not followed. The
+#: shipped model's calibrated spread on natural motion: median 8 cm, 90th percentile 14 cm, 99th
+#: 20 cm (a 60 s virtual session, seed 11); 25 cm rejects only the estimates it is least sure of.
+MAX_SPREAD_M = 0.25
+#: Time constant of the target's smoothing.
+SMOOTHING_S = 0.15
+
+#: Reasons a datagram's estimate is not followed, as the live channels report them.
+REASONS = ("spread", "multimodal", "workspace")
+
+
+@dataclasses.dataclass
+class GateCounts:
+    """How many estimates the gate followed, and how many it held at for each reason."""
+
+    followed: int = 0
+    held: dict[str, int] = dataclasses.field(default_factory=lambda: dict.fromkeys(REASONS, 0))
+    stalls: int = 0
+
+
+class FollowGate:
+    """Decides what the robot follows (see the module docstring).
+
+    Args:
+        placement: where the person stands in the robot's world (body frame to world).
+        workspace: ``(low, high)`` corners of the world box the wrist may lead the robot into.
+        max_spread_m, stall_s, smoothing_s: see the module constants.
+    """
+
+    def __init__(
+        self,
+        placement: Placement,
+        workspace: tuple[np.ndarray, np.ndarray],
+        max_spread_m: float = MAX_SPREAD_M,
+        stall_s: float = STALL_S,
+        smoothing_s: float = SMOOTHING_S,
+    ):
+        self.placement = placement
+        self.low, self.high = (np.asarray(corner, dtype=float) for corner in workspace)
+        self.max_spread_m = max_spread_m
+        self.stall_s = stall_s
+        self.smoothing_s = smoothing_s
+        self.counts = GateCounts()
+        self.last_reason: str | None = None
+        self._target: np.ndarray | None = None
+        self._last_ns: int | None = None
+        self._stalled = False
+
+    def update(self, receive_ns: int, wrist_body: np.ndarray, spread_m: float, multimodal: bool) -> str | None:
+        """Take one datagram's estimate; return why it is not followed, or None when it is."""
+        if self._last_ns is not None and receive_ns > self._last_ns:
+            dt = (receive_ns - self._last_ns) * 1e-9
+        else:
+            dt = 0.0
+        self._last_ns = receive_ns
+        self._stalled = False
+        wrist = self.placement.body_to_world(wrist_body)
+        reason = None
+        if not spread_m <= self.max_spread_m:  # also NaN
+            reason = "spread"
+        elif multimodal:
+            reason = "multimodal"
+        elif np.any(wrist < self.low) or np.any(wrist > self.high):
+            reason = "workspace"
+        self.last_reason = reason
+        if reason is not None:
+            self.counts.held[reason] += 1
+            return reason
+        self.counts.followed += 1
+        if self._target is None:
+            self._target = wrist
+        else:
+            alpha = 1.0 - math.exp(-min(dt, self.stall_s) / self.smoothing_s)
+            self._target = self._target + alpha * (wrist - self._target)
+        return None
+
+    def target(self, now_ns: int) -> np.ndarray | None:
+        """The world point to follow now, or None: nothing trusted yet, or the stream stalled."""
+        if self._last_ns is None or (now_ns - self._last_ns) * 1e-9 > self.stall_s:
+            if self._last_ns is not None and not self._stalled:
+                self._stalled = True
+                self.counts.stalls += 1
+            return None
+        return None if self._target is None else self._target.copy()
+
+    def stalled(self, now_ns: int) -> bool:
+        """Whether no datagram has come for longer than ``stall_s`` (or none ever came)."""
+        return self._last_ns is None or (now_ns - self._last_ns) * 1e-9 > self.stall_s
+
+    def restart(self) -> None:
+        """Forget the smoothed target: the next trusted estimate is taken as it is ("follow me" again)."""
+        self._target = None
