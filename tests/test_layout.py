@@ -6,7 +6,7 @@ from pathlib import Path
 import watchdemo
 
 #: Stages in the order of the flow; a module may import from its own stage and the ones before.
-STAGES = ("core", "record", "envs", "sim", "pose", "demos", "policies", "sweep", "quickstart", "cli")
+STAGES = ("core", "record", "envs", "sim", "pose", "demos", "policies", "sweep", "live", "quickstart", "cli")
 PACKAGE = Path(watchdemo.__file__).parent
 
 

@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "watchdemo.demos.build_cli",
     "watchdemo.policies.cli",
     "watchdemo.sweep.cli",
+    "watchdemo.live.cli",
     "watchdemo.quickstart",
 )
 

@@ -64,20 +64,38 @@ probability = _number(float, 0.0, 0.99, "a loss probability in [0, 0.99]")
 arm_length = _number(float, 0.05, 1.0, "an arm segment length in metres (0.05..1)")
 
 
-def add_placement_options(parser: argparse.ArgumentParser) -> None:
-    """Options that say where the person stood in the env world frame (see :class:`Placement`)."""
+def add_placement_options(parser: argparse.ArgumentParser, unless: str | None = None) -> None:
+    """Options that say where the person stood in the env world frame (see :class:`Placement`).
+
+    ``unless``: where the command places the person when no option is given (then
+    :func:`placement_from_args` returns None); default :data:`DEFAULT_PLACEMENT`.
+    """
     group = parser.add_argument_group("placement in the robot's world (metres, env world frame)")
     default = DEFAULT_PLACEMENT
-    group.add_argument("--shoulder", type=xyz, default=default.shoulder, metavar="X,Y,Z",
-                       help="left shoulder position (default: %(default)s)")
-    group.add_argument("--facing", type=float, default=math.degrees(default.facing_rad), metavar="DEG",
-                       help="direction the person faced, degrees about z from the world's +x (default: %(default)s)")
-    group.add_argument("--scale", type=positive, default=default.scale,
-                       help="scale applied to arm positions before placing them (default: %(default)s)")
-    group.add_argument("--offset", type=xyz, default=default.offset, metavar="X,Y,Z",
-                       help="offset added after placing (default: %(default)s)")
+    said = "(default: %(default)s)" if unless is None else f"(default: {unless})"
+
+    def value(given):  # with ``unless``, nothing given stays None
+        return given if unless is None else None
+
+    group.add_argument("--shoulder", type=xyz, default=value(default.shoulder), metavar="X,Y,Z",
+                       help=f"left shoulder position {said}")
+    group.add_argument("--facing", type=float, default=value(math.degrees(default.facing_rad)), metavar="DEG",
+                       help=f"direction the person faced, degrees about z from the world's +x {said}")
+    group.add_argument("--scale", type=positive, default=value(default.scale),
+                       help=f"scale applied to arm positions before placing them {said}")
+    group.add_argument("--offset", type=xyz, default=value(default.offset), metavar="X,Y,Z",
+                       help=f"offset added after placing {said}")
 
 
-def placement_from_args(args: argparse.Namespace) -> Placement:
-    """The :class:`Placement` given by :func:`add_placement_options`."""
-    return Placement(shoulder=args.shoulder, facing_rad=math.radians(args.facing), scale=args.scale, offset=args.offset)
+def placement_from_args(args: argparse.Namespace) -> Placement | None:
+    """The :class:`Placement` given by :func:`add_placement_options` (None: none given, see ``unless``)."""
+    given = {"shoulder": args.shoulder, "facing": args.facing, "scale": args.scale, "offset": args.offset}
+    if all(value is None for value in given.values()):
+        return None
+    base = DEFAULT_PLACEMENT
+    return Placement(
+        shoulder=base.shoulder if args.shoulder is None else args.shoulder,
+        facing_rad=base.facing_rad if args.facing is None else math.radians(args.facing),
+        scale=base.scale if args.scale is None else args.scale,
+        offset=base.offset if args.offset is None else args.offset,
+    )

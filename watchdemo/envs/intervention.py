@@ -320,14 +320,18 @@ class InterventionScene:
         self._last_tool = self.tool_position
         self._tool_velocity = np.zeros(3)
 
-    def step(self, target: np.ndarray, grip: bool) -> None:
-        """One control period: head for the made-safe ``target``; close (``grip``) or open the gripper."""
+    def step(self, target: np.ndarray, grip: bool, speed: float | None = None) -> None:
+        """One control period: head for the made-safe ``target``; close (``grip``) or open the gripper.
+
+        ``speed`` caps the tool's speed below ``max_speed`` for this step (a slower mode of work).
+        """
         self._grip(bool(grip))
         holding = self._held is not None
         goal = self.safe_target(target, holding)
         aim = via_point(self._reference, goal, holding, self.geometry)
+        top = self.max_speed if speed is None else min(speed, self.max_speed)
         self._reference, self._reference_velocity = bounded_step(
-            self._reference, self._reference_velocity, aim, self.max_speed, self.max_accel, self.dt
+            self._reference, self._reference_velocity, aim, top, self.max_accel, self.dt
         )
         self._q_cmd, _ = self.ik.solve(self._q_cmd, self._reference, TOOL_ROTATION, iterations=IK_ITERATIONS)
         self.data.ctrl[: len(ARM_JOINTS)] = self._q_cmd

@@ -7,8 +7,8 @@ streaming to it. What is measured, per run and over runs (:func:`summarise`):
 
 * success: the cube the person took over rests inside the square, the robot went back to work,
   and it touched neither table nor tray;
-* time: from the first "stop" said to the robot taking "go back" (the paper's "from interrupting
-  the robot until sending it back");
+* time: from the "stop" said before the robot followed to the robot taking the last "go back"
+  (the paper's "from interrupting the robot until sending it back");
 * distance: the cube's centre to the square's centre, horizontally, once it has settled;
 * commands: spoken, recognised (a decision of the same phrase overlapping the utterance), false
   (decisions nobody spoke);
@@ -91,7 +91,7 @@ class RunResult:
 
 def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, snr_db: float = 20.0,
              noise_kind: str = "pink", mc_samples: int = STREAM_MC_SAMPLES, out: Path | None = None,
-             view: Any | None = None) -> RunResult:
+             views: tuple[Any, ...] = ()) -> RunResult:
     """One intervention by one virtual person (seeded by ``seed``), recorded to ``out`` (a folder) if given."""
     import torch
 
@@ -116,7 +116,7 @@ def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, s
                                    noise_kind=noise_kind)
         subject = person.subject
         pose = predictor.stream(subject.upper_arm_m, subject.lower_arm_m, mc_samples)
-        session = LiveSession(pose, placement, task, listener, view, control_hz=1.0 / scene.dt)
+        session = LiveSession(pose, placement, task, listener, views, control_hz=1.0 / scene.dt)
         metadata = {"upper_arm_m": subject.upper_arm_m, "lower_arm_m": subject.lower_arm_m, "handedness": "left",
                     "app_version": "current", "placement": placement.to_dict(),
                     "live": {"task": "intervention", "virtual_person_seed": seed, "voice": voice, "snr_db": snr_db}}
@@ -142,9 +142,10 @@ def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, s
 def _measure(seed: int, voice: str, scene: InterventionScene, session: LiveSession, person: VirtualIntervener) -> RunResult:
     report = person.report
     task = session.task
-    stops = [s for s in report.spoken if s[0] == "stop"]
-    back = [c for c in task.log if c.command == "go back" and c.applied]
-    time_s = (back[0].t_ns - stops[0][1]) * 1e-9 if stops and back else None
+    follows = [c.t_ns for c in task.log if c.command == "follow me" and c.applied]
+    stops = [s[1] for s in report.spoken if s[0] == "stop" and follows and s[1] < follows[0]]
+    back = [c.t_ns for c in task.log if c.command == "go back" and c.applied and follows and c.t_ns > follows[0]]
+    time_s = (back[-1] - stops[-1]) * 1e-9 if stops and back else None
     moved = [i for i in range(scene.cube_count) if scene.on_square[i]]
     distance = min((scene.distance_to_square_cm(i) for i in moved), default=None)
     recognised, false = _match(report.spoken, [h for h, _ in session.heard])

@@ -41,6 +41,7 @@ class RobotView:
     tool_speed: float
     held: int | None
     cubes: np.ndarray
+    in_tray: np.ndarray
 
 
 def clock_key(fields: np.ndarray) -> bytes:
@@ -56,21 +57,21 @@ class LiveSession:
         placement: where the person stands in the robot's world.
         task: the intervention protocol, over its scene, worker and follow gate.
         voice: a :class:`~watchdemo.live.voice_stream.VoiceListener`, or None (commands off).
-        view: a :class:`~watchdemo.live.view.LiveView`, or None (headless).
+        views: what shows the session as it goes (:mod:`watchdemo.live.view`); none: headless.
         control_hz: the robot's control rate (its scene's).
     """
 
     tick_s = 0.005
 
     def __init__(self, pose: Any, placement: Placement, task: InterventionTask, voice: Any | None = None,
-                 view: Any | None = None, control_hz: float = 50.0):
+                 views: tuple[Any, ...] = (), control_hz: float = 50.0):
         self.pose = pose
         self.placement = placement
         self.task = task
         self.gate: FollowGate = task.gate
         self.scene = task.scene
         self.voice = voice
-        self.view = view
+        self.views = tuple(views)
         self.recorder: Any | None = None
         self.control_s = 1.0 / control_hz
         self.heard: list[Any] = []
@@ -126,8 +127,8 @@ class LiveSession:
             self._control_step(time.time_ns())
             self._next_step_ns += int(self.control_s * 1e9)
             steps += 1
-        if self.view is not None:
-            self.view.update(now_ns, self)
+        for view in self.views:
+            view.update(now_ns, self)
 
     # -- what others read ---------------------------------------------------------------------------
 
@@ -158,18 +159,18 @@ class LiveSession:
         })
 
     def _control_step(self, now_ns: int) -> None:
-        target, grip = self.task.control(now_ns)
+        target, grip, speed = self.task.control(now_ns)
         for key in self._waiting:
             self.arrivals[key][1] = now_ns
         self._waiting.clear()
-        self.scene.step(target, grip)
+        self.scene.step(target, grip, speed)
         tool = np.array(self.scene.tool_position)
         cubes = np.array(self.scene.cube_positions)
         mode = self.task.mode.value
         self.steps.append((now_ns, mode, tool))
         with self._lock:
             self._view = RobotView(now_ns, mode, tool, float(np.linalg.norm(self.scene.tool_velocity)),
-                                   self.scene.held, cubes)
+                                   self.scene.held, cubes, np.array(self.scene.in_tray))
         self._write(channels.TOPIC_ROBOT, channels.ROBOT_SCHEMA_NAME, channels.ROBOT_SCHEMA, now_ns, {
             "mode": mode, "target": np.asarray(target, dtype=float).tolist(), "tool": tool.tolist(),
             "grip": bool(grip), "held": self.scene.held, "cubes": cubes.tolist(),

@@ -12,6 +12,9 @@ the estimate; when the stream stalls it holds where it is. The commands:
 "go back"                 ``halt`` or ``follow`` to ``work``: the worker carries on from there
 ========================  ======================================================
 
+The worker moves at :data:`WORK_SPEED`, a collaborative robot's pace beside a person; following
+may go at the scene's top speed, so the tool keeps up with the hand.
+
 A command that does not apply in the current mode ("open gripper" while the robot works) is logged
 and ignored: a misheard word must not drop a cube the robot is carrying. Where the tool may go
 and how fast is the scene's to enforce (every target passes its ``safe_target`` and speed bounds).
@@ -26,6 +29,13 @@ from typing import Any, Protocol
 import numpy as np
 
 from watchdemo.live.follow import FollowGate
+
+
+#: The tool's top speed while the worker drives it, m/s: about what collaborative robots keep to
+#: near people (ISO/TS 15066's transient-contact figures are of that order), and slow enough that a
+#: person who sees the robot grasp a cube can say "stop" before it has let go (the command takes
+#: a second or two to act; at 0.4 m/s a carry took 1.9 s, and many stops came too late).
+WORK_SPEED = 0.2
 
 
 class Mode(str, enum.Enum):
@@ -48,6 +58,8 @@ class Scene(Protocol):
 
     @property
     def tool_position(self) -> np.ndarray: ...
+
+    def step(self, target: np.ndarray, grip: bool, speed: float | None = None) -> None: ...
 
 
 class Worker(Protocol):
@@ -95,16 +107,16 @@ class InterventionTask:
         self.log.append(CommandRecord(int(t_ns), command, applied, self.mode.value))
         return applied
 
-    def control(self, now_ns: int) -> tuple[np.ndarray, bool]:
-        """The tool target and gripper command for this control step."""
+    def control(self, now_ns: int) -> tuple[np.ndarray, bool, float | None]:
+        """The tool target, gripper command and speed cap (None: the scene's own) for this control step."""
         if self.mode == Mode.WORK:
             target, self.grip = self.worker.action(self.scene)
-            return np.asarray(target, dtype=float), self.grip
+            return np.asarray(target, dtype=float), self.grip, WORK_SPEED
         if self.mode == Mode.FOLLOW:
             wrist = self.gate.target(now_ns)
             if wrist is not None:
                 self._hold_at = None
-                return wrist, self.grip
+                return wrist, self.grip, None
         if self._hold_at is None:  # just stalled, or nothing trusted yet: stop where the tool is
             self._hold_at = np.array(self.scene.tool_position, dtype=float)
-        return self._hold_at.copy(), self.grip
+        return self._hold_at.copy(), self.grip, None

@@ -54,17 +54,28 @@ TAIL_S = 12.0
 #: Where the person raises the wrist before "follow me", body frame (forward, left, up), metres.
 READY_WRIST = np.array([0.30, -0.05, -0.18])
 #: The cube's centre is aimed this high above the table before it is dropped, metres.
-DROP_HEIGHT = 0.035
+DROP_HEIGHT = 0.07
 #: A person is content when the cube looks within this horizontal distance of the square's centre ...
-CONTENT_M = 0.008
+CONTENT_M = 0.01
 #: ... judging positions by eye with this error (standard deviation per axis), metres ...
 PERCEPTION_M = 0.003
 #: ... moving the hand this share of the error they see ...
-GAIN = 0.9
+GAIN = 0.8
 #: ... and making at most this many corrections after the first move.
 MAX_CORRECTIONS = 6
-#: The robot counts as still below this tool speed, m/s.
-STILL_SPEED = 0.015
+#: Moves shorter than this are corrections. Every move takes the natural posture for where the hand
+#: goes (:func:`~watchdemo.sim.virtual_human.natural_swivel`, ``natural_twist``), but a correction
+#: keeps the scatter about it of the move before. Measured while developing: with fresh scatter
+#: (a few degrees) per correction, a 3 cm move of the wrist moved the estimate by 0 to 8 cm and
+#: corrections did not converge; holding elbow and twist fixed instead, moves forward did not move
+#: the estimate at all.
+FINE_MOVE_M = 0.08
+#: The robot counts as still below this tool speed, m/s, held for :data:`STILL_S` seconds: after
+#: a move the estimate of a still wrist keeps drifting for a second or two (a stateful LSTM
+#: settling: 2-10 cm over a 3 s hold, measured while developing), and judging the cube before it
+#: has settled makes corrections that chase the drift.
+STILL_SPEED = 0.008
+STILL_S = 0.6
 _CALIBRATION = np.r_[np.arange(CAL_QUAT.start, CAL_QUAT.stop), IMU_INDEX["cal_pressure"]]
 
 
@@ -92,6 +103,15 @@ class PersonReport:
     steps: list[str] = dataclasses.field(default_factory=list)
     failure: str | None = None
     square_time_ns: int | None = None  #: when the person was content and asked for the drop
+
+
+def _picking_up(view: RobotView) -> bool:
+    """Whether the robot is reaching down for a cube not yet in the tray, or holds one."""
+    if view.held is not None:
+        return True
+    loose = view.cubes[~view.in_tray]
+    near = np.hypot(*(loose[:, :2] - view.tool[:2]).T) < 0.02
+    return bool(np.any(near & (view.tool[2] < loose[:, 2] + 0.06)))
 
 
 class _Player:
@@ -167,6 +187,7 @@ class VirtualIntervener:
         self.joints = RELAXED.copy()
         self.calibration: np.ndarray | None = None
         self._noise_seed = seed * 1000
+        self._posture_seed = int(self.rng.integers(2**31))
 
     @property
     def report(self) -> PersonReport:
@@ -186,16 +207,23 @@ class VirtualIntervener:
 
     def _intervene(self, stop: threading.Event) -> None:
         self._wait_done(self.player.play(self._calibration_segment()), 0.0)
-        # 1. Wait until the robot carries a cube, then stop it.
-        if not self._wait(lambda v: v.held is not None and v.tool[2] > 0.08, 40.0, stop):
-            return self._fail("the robot never carried a cube")
-        if not self._command("stop", lambda v: v.mode == "halt", stop):
-            return
+        # 1. Stop the robot as it picks a cube up (said as it reaches down for one: the words take a
+        #    second or two to act); if it had already let go, send it back and try again.
+        for attempt in range(MAX_TRIES):
+            if not self._wait(_picking_up, 40.0, stop):
+                return self._fail("the robot never picked a cube up")
+            if not self._command("stop", lambda v: v.mode == "halt", stop):
+                return
+            if self.look().held is not None:
+                break
+            self.report.steps.append("the robot had let go of its cube")
+            if attempt == MAX_TRIES - 1 or not self._command("go back", lambda v: v.mode == "work", stop):
+                return self._fail("never stopped the robot while it carried a cube")
         # 2. Raise the arm, and have the robot come to it.
         ready = READY_WRIST + self.rng.normal(0.0, 0.02, 3)
         if not self._command("follow me", lambda v: v.mode == "follow", stop, move_to=ready):
             return
-        self._wait(lambda v: v.tool_speed < STILL_SPEED, 6.0, stop, settle_s=0.3)
+        self._wait(lambda v: v.tool_speed < STILL_SPEED, 6.0, stop, settle_s=STILL_S)
         # 3. Lead the cube over the square: a first move, then corrections by eye.
         for move in range(1 + MAX_CORRECTIONS):
             view = self.look()
@@ -206,7 +234,7 @@ class VirtualIntervener:
             if move and np.hypot(*error[:2]) < CONTENT_M and abs(error[2]) < 0.02:
                 break
             self._move(self._wrist() + self.placement.rotation().T @ (GAIN * error) / self.placement.scale)
-            self._wait(lambda v: v.tool_speed < STILL_SPEED, 3.0, stop, settle_s=0.3)
+            self._wait(lambda v: v.tool_speed < STILL_SPEED, 4.0, stop, settle_s=STILL_S)
             if stop.is_set():
                 return self._fail("stopped")
         self.report.square_time_ns = time.time_ns()
@@ -301,9 +329,15 @@ class VirtualIntervener:
         elif move_to is not None:
             target = self._reachable(move_to)
             distance = float(np.linalg.norm(target - builder.wrist_position()))
+            # A correction keeps the posture's scatter of the move before it: the posture still follows
+            # the hand (as the natural law has it), but does not jump by a fresh few degrees.
+            posture = np.random.default_rng(self._posture_seed) if distance < FINE_MOVE_M else self.rng
+            swivel = natural_swivel(target, self.subject, posture)
+            twist = natural_twist(target, self.subject, posture)
+            if distance >= FINE_MOVE_M:
+                self._posture_seed = int(self.rng.integers(2**31))
             builder.move_wrist(target[None], float(np.clip(0.5 + distance / 0.3, 0.6, 2.5)) / self.subject.speed,
-                               Phase.TRANSITION, swivel=natural_swivel(target, self.subject, self.rng),
-                               twist=natural_twist(target, self.subject, self.rng))
+                               Phase.TRANSITION, swivel=swivel, twist=twist)
         said = []
         busy = builder.seconds
         if phrase is not None and self.speaks:

@@ -31,8 +31,11 @@ from watchdemo.record import protocol
 WINDOW_S = 6.0
 #: New audio between two looks at the window, seconds.
 STEP_S = 0.25
-#: An utterance this long before the window's end is final.
-SETTLE_S = 1.6
+#: An utterance this long before the window's end is final: more than the gap bridged inside a
+#: phrase plus the padding decoded with it (0.3 s each). Measured while developing (six phrases in
+#: two voices at 10 dB SNR, three noise seeds): the same phrases were heard with 1.6, 0.8 and
+#: 0.5 s, decided a median 1.70, 0.93 and 0.66 s after each phrase ended.
+SETTLE_S = 0.7
 
 
 @dataclasses.dataclass(frozen=True)
