@@ -79,7 +79,6 @@ def _register_live(subparsers: argparse._SubParsersAction) -> None:
 
 def _live(args: argparse.Namespace) -> int:
     import numpy as np
-    import torch
 
     from watchdemo.core.cli_options import placement_from_args
     from watchdemo.envs.intervention import InterventionScene
@@ -97,7 +96,6 @@ def _live(args: argparse.Namespace) -> int:
         raise UserError(f"{args.out} exists; choose another --out or pass --overwrite")
     if not args.out.parent.is_dir():
         raise UserError(f"cannot write {args.out}: directory {args.out.parent} does not exist")
-    torch.set_num_threads(1)  # see watchdemo.live.intervention.run_once
     scene = InterventionScene(seed=args.seed)
     placement = placement_from_args(args) or placement_for(scene)
     (upper, lower), note = arm_lengths({}, (args.upper_arm, args.lower_arm))

@@ -93,13 +93,8 @@ def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, s
              noise_kind: str = "pink", mc_samples: int = STREAM_MC_SAMPLES, out: Path | None = None,
              views: tuple[Any, ...] = ()) -> RunResult:
     """One intervention by one virtual person (seeded by ``seed``), recorded to ``out`` (a folder) if given."""
-    import torch
-
     from watchdemo.live.voice_stream import VoiceListener
 
-    # One datagram's pose is a one-step LSTM and a 150-sample head: 1.6 ms on one thread, but
-    # 37-59 ms with torch's two threads spinning against the voice process for two cores.
-    torch.set_num_threads(1)
     rng = np.random.default_rng(seed)
     voice = voice or VOICES[int(rng.integers(len(VOICES)))]
     scene = InterventionScene(seed=seed)

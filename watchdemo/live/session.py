@@ -84,6 +84,7 @@ class LiveSession:
         self._lock = threading.Lock()
         self._view: RobotView | None = None
         self._last_pose: Any = None
+        self._one_thread = False
 
     def attach(self, recorder: Any) -> None:
         """Write the live channels into ``recorder``'s session file."""
@@ -92,6 +93,14 @@ class LiveSession:
     # -- the recorder's Listener ------------------------------------------------------------------
 
     def on_imu(self, receive_ns: int, fields: np.ndarray) -> None:
+        if not self._one_thread:
+            # One datagram's pose is a one-step LSTM and a 150-sample head: 1.6 ms on one thread, but
+            # 37-90 ms with torch's threads spinning against the voice process for two cores. The
+            # setting is the calling thread's own (OpenMP's), so it is made in the loop's thread.
+            import torch
+
+            torch.set_num_threads(1)
+            self._one_thread = True
         estimate = self.pose.push(fields)
         wrist, elbow = estimate.wrist_mean[0], estimate.elbow_mean[0]
         spread, modes = float(estimate.wrist_spread[0]), bool(estimate.multimodal[0])

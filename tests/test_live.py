@@ -1,0 +1,202 @@
+"""watchdemo live: the follow gate, the intervention protocol on the real scene, voice from a stream,
+the live session over real UDP into the real recorder, the Foxglove view over a real WebSocket, and
+one whole intervention by a virtual person."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import shutil
+import threading
+
+import numpy as np
+import pytest
+
+from watchdemo.cli import main
+from watchdemo.core.placement import Placement
+from watchdemo.envs.intervention import InterventionScene
+from watchdemo.envs.intervention_worker import ScriptedWorker
+from watchdemo.live import channels
+from watchdemo.live.follow import STALL_S, FollowGate
+from watchdemo.live.intervention import gate_workspace, placement_for, run_once
+from watchdemo.live.session import LiveSession
+from watchdemo.live.task import InterventionTask, Mode
+from watchdemo.record.session_io import read_session
+
+needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed (scripts/setup.sh installs it)")
+MS = 1_000_000
+
+
+def test_the_gate_follows_trusted_estimates_and_holds_for_each_reason():
+    placement = Placement(shoulder=(0.1, 0.3, 0.3))
+    gate = FollowGate(placement, gate_workspace())
+    wrist = np.array([0.3, 0.0, -0.2])
+    assert gate.update(0, wrist, 0.05, False) is None
+    assert np.allclose(gate.target(1 * MS), placement.body_to_world(wrist))
+    held = {"spread": (wrist + 0.1, 0.5, False), "multimodal": (wrist + 0.1, 0.05, True),
+            "workspace": (wrist + [0.0, 0.0, 1.0], 0.05, False)}
+    for k, (reason, (where, spread, modes)) in enumerate(held.items()):
+        assert gate.update((k + 1) * 10 * MS, where, spread, modes) == reason
+        assert np.allclose(gate.target((k + 1) * 10 * MS), placement.body_to_world(wrist))  # still the trusted one
+    assert gate.update(40 * MS, wrist + [0.05, 0.0, 0.0], 0.05, False) is None
+    moved = gate.target(40 * MS) - placement.body_to_world(wrist)
+    assert 0.0 < moved[0] < 0.05  # smoothed: part of the way
+    assert gate.target(40 * MS + int(STALL_S * 1e9) + MS) is None and gate.counts.stalls == 1
+    assert gate.counts.held == {"spread": 1, "multimodal": 1, "workspace": 1} and gate.counts.followed == 2
+
+
+def run_steps(scene, task, start_ns, steps):
+    for k in range(steps):
+        target, grip, speed = task.control(start_ns + k * 20 * MS)
+        scene.step(target, grip, speed)
+    return start_ns + steps * 20 * MS
+
+
+def test_commands_switch_the_robot_only_where_they_apply_and_a_stall_stops_it():
+    scene = InterventionScene(seed=2)
+    placement = placement_for(scene)
+    gate = FollowGate(placement, gate_workspace())
+    task = InterventionTask(scene, ScriptedWorker(), gate)
+    now = run_steps(scene, task, 0, 100)
+    assert not task.command("open gripper", now) and task.mode == Mode.WORK  # misheard: nothing dropped
+    assert not task.command("go back", now) and task.log[-1].applied is False
+    assert task.command("stop", now) and task.mode == Mode.HALT
+    now = run_steps(scene, task, now, 25)
+    halted = scene.tool_position
+    now = run_steps(scene, task, now, 25)
+    assert np.linalg.norm(scene.tool_position - halted) < 0.002
+    assert task.command("follow me", now) and task.mode == Mode.FOLLOW
+    wrist_body = placement.world_to_body(np.array([0.45, 0.25, 0.12]))
+    for k in range(100):  # a steady estimate at 100 Hz: the tool comes to it
+        gate.update(now + k * 10 * MS, wrist_body, 0.05, False)
+        if k % 2:
+            run_steps(scene, task, now + k * 10 * MS, 1)
+    now += 100 * 10 * MS
+    assert np.linalg.norm(scene.tool_position - [0.45, 0.25, 0.12]) < 0.01
+    gate.update(now, placement.world_to_body(np.array([0.35, 0.0, 0.12])), 0.05, False)  # then the stream stops
+    stalled_at = scene.tool_position
+    run_steps(scene, task, now + int(STALL_S * 1e9) + 20 * MS, 40)
+    assert np.linalg.norm(scene.tool_position - stalled_at) < 0.02  # braked where it was, not sent on
+    assert task.command("go back", now) and task.mode == Mode.WORK
+    assert scene.contacts_with_obstacles == 0
+
+
+@needs_espeak
+def test_the_sliding_recogniser_hears_commands_as_the_stream_comes_in():
+    from watchdemo.live.voice_stream import SETTLE_S, SlidingRecognizer
+    from watchdemo.sim.speech import Utterance, speech_track
+
+    said = [Utterance(1.0, "follow me"), Utterance(4.0, "open gripper", "en-gb")]
+    track = speech_track(said, 8.0, snr_db=20, noise_kind="pink", seed=3)
+    listener, heard = SlidingRecognizer(), []
+    for start in range(0, len(track), 1024):
+        for found in listener.push(int(start / 44_000 * 1e9), track[start : start + 1024]):
+            heard.append((found, (start + 1024) / 44_000))
+    assert [h.phrase for h, _ in heard] == ["follow me", "open gripper"]
+    for (found, decided_s), utterance in zip(heard, said):
+        assert abs(found.start_ns / 1e9 - utterance.t_s) < 0.25
+        assert decided_s - found.end_ns / 1e9 < SETTLE_S + 0.5  # acted on within a second of its end
+
+
+def test_live_over_udp_records_as_record_does_and_adds_the_live_channels(tmp_path):
+    from watchdemo.pose.inference import PosePredictor
+    from watchdemo.record.recorder import Recorder
+    from watchdemo.sim.virtual_session import make_session
+    from watchdemo.sim.virtual_watch import stream_session
+
+    session = make_session(task="random", seconds=3.0, seed=5)
+    scene = InterventionScene(seed=1)
+    placement = placement_for(scene)
+    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace()))
+    pose = PosePredictor.load().stream(session.subject.upper_arm_m, session.subject.lower_arm_m, 150)
+    live = LiveSession(pose, placement, task)
+    recorder = Recorder(tmp_path / "live.mcap", session.recording_metadata(), host="127.0.0.1", port=0, listener=live)
+    live.attach(recorder)
+    stop = threading.Event()
+    thread = threading.Thread(target=recorder.run, kwargs={"stop": stop})
+    thread.start()
+    report = stream_session(session, recorder.imu_address)
+    threading.Event().wait(0.3)
+    stop.set()
+    thread.join(timeout=120)  # a busy machine may leave a backlog to work through
+    recorded = read_session(tmp_path / "live.mcap")
+    assert recorded.complete
+    assert len(recorded.fields) == report.sent and np.array_equal(recorded.fields, session.fields[: report.sent])
+    assert recorded.metadata["accepted"] == report.sent
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "live.mcap", "rb") as f:
+        counts = {}
+        for _, channel, message in make_reader(f).iter_messages(topics=[channels.TOPIC_POSE, channels.TOPIC_ROBOT]):
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == channels.TOPIC_POSE:
+                last_pose = json.loads(message.data)
+    assert counts[channels.TOPIC_POSE] == report.sent
+    assert counts[channels.TOPIC_ROBOT] > 2.5 * 50 * 0.8, (len(live.steps), live.skipped_steps)  # the robot stepped at its 50 Hz in real time
+    assert live.skipped_steps == 0 or counts[channels.TOPIC_ROBOT] + live.skipped_steps > 2.5 * 50
+    assert set(last_pose) == {"wrist_body", "elbow_body", "wrist_world", "spread_m", "multimodal", "held_because"}
+    latency = np.array([(steered - received) / MS for received, steered in live.arrivals.values() if steered])
+    assert len(latency) > 0.9 * report.sent and np.percentile(latency, 50) < 100  # figures: experiments/bench_live.py
+
+
+def test_watchdemo_live_without_a_microphone_says_commands_are_off(tmp_path, capsys):
+    assert main(["live", "--out", str(tmp_path / "s.mcap"), "--no-audio", "--no-view", "--port", "0",
+                 "--duration", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "voice commands are off" in err and "wrote" in err
+    assert (tmp_path / "s.mcap").is_file()
+
+
+def test_watchdemo_live_refuses_an_existing_file(tmp_path, capsys):
+    (tmp_path / "s.mcap").write_bytes(b"x")
+    assert main(["live", "--out", str(tmp_path / "s.mcap"), "--no-view"]) == 2
+    assert "exists" in capsys.readouterr().err
+
+
+def test_the_foxglove_view_serves_the_scene_over_a_websocket():
+    websockets = pytest.importorskip("websockets")
+    from watchdemo.live.view import TOPIC_SCENE, TOPIC_STATE, LiveView
+
+    scene = InterventionScene(seed=1)
+    placement = placement_for(scene)
+    live = LiveSession(None, placement, InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace())))
+    live._last_pose = (np.array([0.3, 0.0, -0.2]), np.array([0.0, 0.0, -0.3]), 0.05, False)
+    view = LiveView(port=0)
+
+    async def client():
+        uri = f"ws://127.0.0.1:{view.port}"
+        async with websockets.connect(uri, subprotocols=["foxglove.sdk.v1"], proxy=None) as ws:
+            advertised = {}
+            while TOPIC_SCENE not in advertised:
+                message = json.loads(await asyncio.wait_for(ws.recv(), 5))
+                if message.get("op") == "advertise":
+                    advertised.update({c["topic"]: c for c in message["channels"]})
+            await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": advertised[TOPIC_SCENE]["id"]}]}))
+            for _ in range(50):
+                view._next_ns = 0
+                view.update(1, live)
+                try:
+                    data = await asyncio.wait_for(ws.recv(), 0.2)
+                except asyncio.TimeoutError:
+                    continue
+                if isinstance(data, bytes) and data[0] == 1:  # message data, opcode 1
+                    return advertised, data
+            raise AssertionError("no scene update arrived")
+
+    try:
+        advertised, data = asyncio.run(client())
+    finally:
+        view.close()
+    assert TOPIC_STATE in advertised and advertised[TOPIC_SCENE]["schemaName"] == "foxglove.SceneUpdate"
+    assert b"square" in data and b"arm" in data and b"tool" in data
+
+
+@needs_espeak
+def test_a_virtual_person_intervenes_over_udp():
+    from watchdemo.pose.inference import PosePredictor
+
+    result = run_once(4, PosePredictor.load(), voice="en-us")  # a person of the tuning seeds
+    assert result.commands_recognised == result.commands_spoken >= 4 and result.false_commands == 0
+    assert result.success and result.distance_cm < 5.0 and result.contacts == 0
+    assert np.percentile(result.latency_ms, 99) < 60 and len(result.latency_ms) > 1000
+    assert np.mean(result.tracking_error_cm) < 15
