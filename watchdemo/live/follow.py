@@ -8,8 +8,11 @@ last trusted target):
 2. The modes: the samples form two clusters (the watch cannot tell two poses apart).
 3. The workspace: the mapped wrist lies outside the box the robot may be led into.
 
-A trusted estimate is smoothed (one pole, :data:`SMOOTHING_S`): the MC mean of one datagram
-jitters by a few millimetres, which a person holding still would see as a trembling tool. When no
+A trusted estimate is smoothed by a 1-euro filter (Casiez, Roussel and Vogel, CHI 2012: a low-pass
+whose cut-off rises with the speed, :data:`MIN_CUTOFF_HZ` and :data:`SPEED_COEFFICIENT`): the
+estimate of a still wrist jitters by millimetres to a centimetre from datagram to datagram, which
+a person would see as a trembling tool and a robot would turn into wear, while a moving hand must
+not be followed late. When no
 datagram has come for :data:`STALL_S`, :meth:`FollowGate.target` returns None: the stream stalled,
 and the robot must stop where it is rather than finish the last motion it was sent.
 
@@ -33,8 +36,12 @@ STALL_S = 0.2
 #: shipped model's calibrated spread on natural motion: median 8 cm, 90th percentile 14 cm, 99th
 #: 20 cm (a 60 s virtual session, seed 11); 25 cm rejects only the estimates it is least sure of.
 MAX_SPREAD_M = 0.25
-#: Time constant of the target's smoothing.
-SMOOTHING_S = 0.15
+#: The 1-euro filter's cut-off for a still wrist, Hz ...
+MIN_CUTOFF_HZ = 0.5
+#: ... its rise per m/s of wrist speed, Hz (at 0.3 m/s, 3.5 Hz) ...
+SPEED_COEFFICIENT = 10.0
+#: ... and the cut-off of the speed estimate it uses, Hz.
+SPEED_CUTOFF_HZ = 1.0
 
 #: Reasons a datagram's estimate is not followed, as the live channels report them.
 REASONS = ("spread", "multimodal", "workspace")
@@ -55,7 +62,7 @@ class FollowGate:
     Args:
         placement: where the person stands in the robot's world (body frame to world).
         workspace: ``(low, high)`` corners of the world box the wrist may lead the robot into.
-        max_spread_m, stall_s, smoothing_s: see the module constants.
+        max_spread_m, stall_s: see the module constants.
     """
 
     def __init__(
@@ -64,16 +71,15 @@ class FollowGate:
         workspace: tuple[np.ndarray, np.ndarray],
         max_spread_m: float = MAX_SPREAD_M,
         stall_s: float = STALL_S,
-        smoothing_s: float = SMOOTHING_S,
     ):
         self.placement = placement
         self.low, self.high = (np.asarray(corner, dtype=float) for corner in workspace)
         self.max_spread_m = max_spread_m
         self.stall_s = stall_s
-        self.smoothing_s = smoothing_s
         self.counts = GateCounts()
         self.last_reason: str | None = None
         self._target: np.ndarray | None = None
+        self._speed = np.zeros(3)
         self._last_ns: int | None = None
         self._stalled = False
 
@@ -98,11 +104,13 @@ class FollowGate:
             self.counts.held[reason] += 1
             return reason
         self.counts.followed += 1
-        if self._target is None:
-            self._target = wrist
-        else:
-            alpha = 1.0 - math.exp(-min(dt, self.stall_s) / self.smoothing_s)
-            self._target = self._target + alpha * (wrist - self._target)
+        if self._target is None or dt <= 0.0:
+            self._target, self._speed = wrist, np.zeros(3)
+            return None
+        dt = min(dt, self.stall_s)
+        self._speed += _smoothing(dt, SPEED_CUTOFF_HZ) * ((wrist - self._target) / dt - self._speed)
+        cutoff = MIN_CUTOFF_HZ + SPEED_COEFFICIENT * float(np.linalg.norm(self._speed))
+        self._target = self._target + _smoothing(dt, cutoff) * (wrist - self._target)
         return None
 
     def target(self, now_ns: int) -> np.ndarray | None:
@@ -121,3 +129,8 @@ class FollowGate:
     def restart(self) -> None:
         """Forget the smoothed target: the next trusted estimate is taken as it is ("follow me" again)."""
         self._target = None
+
+
+def _smoothing(dt: float, cutoff_hz: float) -> float:
+    """The share of a new value an exponential low-pass at ``cutoff_hz`` takes after ``dt`` seconds."""
+    return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)

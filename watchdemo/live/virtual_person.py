@@ -56,7 +56,7 @@ READY_WRIST = np.array([0.30, -0.05, -0.18])
 #: The cube's centre is aimed this high above the table before it is dropped, metres.
 DROP_HEIGHT = 0.07
 #: A person is content when the cube looks within this horizontal distance of the square's centre ...
-CONTENT_M = 0.01
+CONTENT_M = 0.012
 #: ... judging positions by eye with this error (standard deviation per axis), metres ...
 PERCEPTION_M = 0.003
 #: ... moving the hand this share of the error they see ...
@@ -74,8 +74,8 @@ FINE_MOVE_M = 0.08
 #: a move the estimate of a still wrist keeps drifting for a second or two (a stateful LSTM
 #: settling: 2-10 cm over a 3 s hold, measured while developing), and judging the cube before it
 #: has settled makes corrections that chase the drift.
-STILL_SPEED = 0.008
-STILL_S = 0.6
+STILL_SPEED = 0.012
+STILL_S = 0.5
 _CALIBRATION = np.r_[np.arange(CAL_QUAT.start, CAL_QUAT.stop), IMU_INDEX["cal_pressure"]]
 
 
@@ -234,7 +234,7 @@ class VirtualIntervener:
             if move and np.hypot(*error[:2]) < CONTENT_M and abs(error[2]) < 0.02:
                 break
             self._move(self._wrist() + self.placement.rotation().T @ (GAIN * error) / self.placement.scale)
-            self._wait(lambda v: v.tool_speed < STILL_SPEED, 4.0, stop, settle_s=STILL_S)
+            self._wait(lambda v: v.tool_speed < STILL_SPEED, 2.5, stop, settle_s=STILL_S)
             if stop.is_set():
                 return self._fail("stopped")
         self.report.square_time_ns = time.time_ns()
