@@ -5,20 +5,23 @@ on its own with 0.8-1.6 s between phrases, over white, pink or babble noise at 2
 (in the recogniser's band), then recognised by :mod:`watchdemo.record.voice` from the 44 kHz track
 as the watch streams it. Two disjoint sets:
 
-- tuning: :data:`TUNING_VOICES` at 160 wpm, seeds from 0: the per-phrase thresholds are chosen here;
+- tuning: :data:`TUNING_VOICES` at 130, 160 and 190 wpm, seeds from 0: the confidence and the per-phrase thresholds are fitted here;
 - held out: :data:`HELD_OUT_VOICES` at 130, 160 and 190 wpm, seeds from 1000: the figures to report.
 
 False commands are counted in non-command speech (espeak reading ordinary sentences, long and
 short, :data:`SENTENCES`, with the same voices, noises and SNRs) and in noise alone, per 10 minutes.
-Margins are recorded once with every threshold off, so thresholds are applied afterwards exactly
-as :meth:`Recognizer.recognize` applies them.
+Every utterance is decoded once with every threshold off, keeping its features; the confidence's
+logistic regression is fitted on the tuning set's (:func:`fit_confidence`), every candidate is
+rescored with it, and thresholds are applied afterwards exactly as :meth:`Recognizer.recognize`
+applies them. The old rule, a threshold on the margin over the phone loop alone, is tuned and
+reported beside it.
 
 The keyphrase spotter (pocketsphinx ``kws``, the same phrases, one threshold for all, the best of
 :data:`KWS_THRESHOLDS` on the tuning set) is measured on the same held-out audio for comparison.
 
 Targets (issue): >= 97% recognised, <= 1 false command per 10 minutes.
 
-    .venv/bin/python experiments/voice_commands.py            # about 30 minutes on 2 busy cores
+    nice -n 15 .venv/bin/python experiments/voice_commands.py   # about 15 minutes on 2 busy cores
     .venv/bin/python experiments/voice_commands.py --quick    # one speed, less noise alone: a smoke run
 """
 
@@ -42,13 +45,15 @@ sys.path.insert(0, str(ROOT))
 from watchdemo.record import voice  # noqa: E402
 from watchdemo.record.protocol import AUDIO_SAMPLE_RATE_HZ  # noqa: E402
 from watchdemo.sim.speech import NOISE_KINDS, Utterance, speech_track, synthesize  # noqa: E402
+from scipy.optimize import minimize  # noqa: E402
 
 RESULTS = ROOT / "experiments" / "results" / "voice_commands.json"
 TUNING_VOICES = ("en-us", "en-gb", "en-gb-scotland", "en-029", "en-us+f3", "en-gb+f2")
 HELD_OUT_VOICES = ("en-gb-x-rp", "en-us-nyc", "en-gb-x-gbclan", "en-gb-x-gbcwmd", "en-us+m3", "en-029+f4")
 SPEEDS_WPM = (130, 160, 190)
-#: The tuning set's speed (one, to keep the run short; the held-out set has all of SPEEDS_WPM).
-TUNING_SPEED_WPM = 160
+#: The tuning set's speeds, as the held-out set's: with one (160 wpm, 18 utterances of each phrase)
+#: the confidence's phrase offsets and the per-phrase thresholds followed single utterances.
+TUNING_SPEEDS_WPM = SPEEDS_WPM
 SENTENCE_SPEED_WPM = 170
 #: Seconds of each noise kind alone, at each SNR's level.
 NOISE_ONLY_S = 30.0
@@ -70,10 +75,18 @@ SENTENCES = (
 KWS_THRESHOLDS = (1e-10, 1e-20, 1e-30)
 #: Operating points: a false command costs this many missed ones when thresholds are tuned.
 FALSE_COSTS = (20.0, 5.0, 2.0)
-#: The operating point whose thresholds :data:`watchdemo.record.voice.THRESHOLDS` holds.
-MODULE_FALSE_COST = 5.0
+#: The operating point whose thresholds :data:`watchdemo.record.voice.THRESHOLDS` holds: of
+#: :data:`FALSE_COSTS` the one with the fewest false commands on the tuning set (5.5 per 10 minutes;
+#: 7.7 at 5, 13 at 2), the nearest to the target of 1.
+MODULE_FALSE_COST = 20.0
+#: L2 penalty of the confidence's logistic regression, on standardised features.
+CONFIDENCE_L2 = 0.01
 #: A phrase heard this close to a said one (either side of it) belongs to it.
 MATCH_SLACK_S = 0.3
+
+
+#: (seconds, utterances decoded) of each recognize call on a command or sentence track.
+TIMING: list[tuple[float, int]] = []
 
 
 @dataclasses.dataclass
@@ -118,7 +131,9 @@ def recognise(tracks, recognizer: voice.Recognizer, with_kws: bool) -> list[Trac
     for said, seconds, snr, kind, seed in tracks:
         audio = speech_track(said, seconds, snr_db=snr, noise_kind=kind, seed=seed)
         samples = voice.to_16k(audio, AUDIO_SAMPLE_RATE_HZ)
+        began = time.perf_counter()
         candidates = recognizer.recognize(samples)
+        TIMING.append((time.perf_counter() - began, len(candidates)))
         kws = {th: keyphrase_spot(samples, th) for th in KWS_THRESHOLDS} if with_kws else {}
         out.append(Track(said, snr, kind, seconds, candidates, kws))
     return out
@@ -228,6 +243,67 @@ def tune(commands: list[Track], other: list[Track], false_cost: float) -> dict[s
     return thresholds
 
 
+def is_right(track: Track, heard: voice.Heard) -> bool:
+    """Whether a decoded utterance is a said phrase, said there."""
+    for u in track.said:
+        end = u.t_s + len(synthesize(u.text, u.voice, u.speed_wpm)) / AUDIO_SAMPLE_RATE_HZ
+        if heard.start_s < end + MATCH_SLACK_S and heard.end_s > u.t_s - MATCH_SLACK_S:
+            return u.text == heard.phrase
+    return False
+
+
+def features(heard: voice.Heard, expected: dict[str, float]) -> list[float]:
+    """The candidate's :data:`voice.FEATURES`, its length deviation against ``expected`` frames."""
+    f = list(heard.features)
+    f[2] = abs(math.log(max(heard.end_s - heard.start_s, voice.FRAME_S) / voice.FRAME_S / expected[heard.phrase]))
+    return f
+
+
+def fit_confidence(commands: list[Track], other: list[Track]) -> dict:
+    """Logistic regression of right vs not on the candidates' features, tuning set, L2 on standardised ones.
+
+    Returns the numbers :data:`voice.CONFIDENCE_WEIGHTS`, :data:`voice.CONFIDENCE_BIAS` and
+    :data:`voice.EXPECTED_FRAMES` hold.
+    """
+    frames: dict[str, list[float]] = {}
+    for t in commands:
+        for h in t.candidates:
+            if is_right(t, h):
+                frames.setdefault(h.phrase, []).append(round((h.end_s - h.start_s) / voice.FRAME_S))
+    expected = {p: float(np.median(frames[p])) if p in frames else voice.EXPECTED_FRAMES[p] for p in voice.PHRASES}
+    rows = [(t, h) for t in commands + other for h in t.candidates if h.features]
+    x = np.array([features(h, expected) + [1.0 * (h.phrase == p) for p in voice.PHRASES] for _, h in rows])
+    y = np.array([1.0 * (t in commands and is_right(t, h)) for t, h in rows])
+    n = len(voice.FEATURES)
+    mu, sd = x.mean(0), x.std(0) + 1e-9
+    mu[n:], sd[n:] = 0.0, 1.0
+    # Standardised features and the phrases' offsets are penalised, the common intercept is not: a
+    # phrase that no other speech decodes as would otherwise get an offset without bound.
+    z = np.hstack([(x - mu) / sd, np.ones((len(x), 1))])
+
+    def loss(w):
+        s = z @ w
+        return np.sum(np.logaddexp(0, s) - y * s) / len(y) + CONFIDENCE_L2 * np.sum(w[:-1] ** 2)
+
+    def grad(w):
+        g = z.T @ (1 / (1 + np.exp(-(z @ w))) - y) / len(y)
+        g[:-1] += 2 * CONFIDENCE_L2 * w[:-1]
+        return g
+
+    fitted = minimize(loss, np.zeros(z.shape[1]), jac=grad, method="L-BFGS-B").x
+    w = fitted[:-1] / sd
+    bias = fitted[-1] - float(np.sum(w * mu))
+    return {"weights": [round(float(v), 3) for v in w[:n]],
+            "bias": {p: round(float(bias + w[n + i]), 3) for i, p in enumerate(voice.PHRASES)}, "expected_frames": expected}
+
+
+def rescore(tracks: list[Track], fitted: dict) -> None:
+    """Replace each candidate's confidence with the fitted model's (thresholds are tuned on these)."""
+    for t in tracks:
+        t.candidates = [dataclasses.replace(h, margin=fitted["bias"][h.phrase] + sum(
+            w * f for w, f in zip(fitted["weights"], features(h, fitted["expected_frames"])))) if h.features else h for h in t.candidates]
+
+
 def kws_heard(threshold: float):
     def heard_of(track: Track):
         return [(p, t - 0.5, t) for p, t in track.kws.get(threshold, [])]
@@ -248,39 +324,57 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="one speed per set: a smoke run, not the figures")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
-    held_out_speeds = (TUNING_SPEED_WPM,) if args.quick else SPEEDS_WPM
+    held_out_speeds = (160,) if args.quick else SPEEDS_WPM
+    tuning_speeds = (160,) if args.quick else TUNING_SPEEDS_WPM
     off = dict.fromkeys(voice.PHRASES, -math.inf)
     recognizer = voice.Recognizer(thresholds=off)
     began = time.perf_counter()
     sets = {}
-    for name, voices, speeds, seed in (("tuning", TUNING_VOICES, (TUNING_SPEED_WPM,), 0), ("held_out", HELD_OUT_VOICES, held_out_speeds, 1000)):
+    for name, voices, speeds, seed in (("tuning", TUNING_VOICES, tuning_speeds, 0), ("held_out", HELD_OUT_VOICES, held_out_speeds, 1000)):
         commands = recognise(make_tracks(voices, speeds, seed, True), recognizer, with_kws=True)
         other = recognise(make_tracks(voices, speeds, seed + 500, False), recognizer, with_kws=True)
         other += noise_only(NOISE_ONLY_S / 3 if args.quick else NOISE_ONLY_S, seed + 700, recognizer)
         sets[name] = (commands, other)
         print(f"{name}: decoded in {time.perf_counter() - began:.0f} s", file=sys.stderr, flush=True)
 
+    # Margin over the phone loop alone (the first feature), the old rejection, for comparison.
+    phone_only = {name: [dataclasses.replace(t, candidates=[dataclasses.replace(h, margin=h.features[0]) if h.features else h
+                                                            for h in t.candidates]) for t in commands + other]
+                  for name, (commands, other) in sets.items()}
+    phone_tuned = tune(phone_only["tuning"][: len(sets["tuning"][0])], phone_only["tuning"][len(sets["tuning"][0]) :], MODULE_FALSE_COST)
+    fitted = fit_confidence(*sets["tuning"])
+    for commands, other in sets.values():
+        rescore(commands + other, fitted)
     tuned = {cost: tune(*sets["tuning"], cost) for cost in FALSE_COSTS}
     kws_best = min(KWS_THRESHOLDS, key=lambda th: (1 - score(sets["tuning"][0], kws_heard(th))["recognised"])
                    + FALSE_COSTS[0] * false_rate(sets["tuning"][1], kws_heard(th))["per_10_min"] / 100)
-    report: dict = {"thresholds": {str(cost): t for cost, t in tuned.items()}, "module_thresholds": voice.THRESHOLDS,
+    module_fit = {"weights": list(voice.CONFIDENCE_WEIGHTS), "bias": voice.CONFIDENCE_BIAS, "expected_frames": voice.EXPECTED_FRAMES}
+    report: dict = {"confidence": fitted, "module_confidence_up_to_date": fitted == module_fit,
+                    "thresholds": {str(cost): t for cost, t in tuned.items()}, "module_thresholds": voice.THRESHOLDS,
                     "module_false_cost": MODULE_FALSE_COST, "module_thresholds_up_to_date": tuned[MODULE_FALSE_COST] == voice.THRESHOLDS,
                     "voices": {"tuning": TUNING_VOICES, "held_out": HELD_OUT_VOICES},
-                    "speeds_wpm": {"tuning": [TUNING_SPEED_WPM], "held_out": held_out_speeds},
+                    "speeds_wpm": {"tuning": tuning_speeds, "held_out": held_out_speeds},
                     "snr_db": SNRS_DB, "noise": NOISE_KINDS, "quick": args.quick}
     for name, (commands, other) in sets.items():
         report[name] = {f"grammar_false_cost_{cost:g}": {**score(commands, heard(t)), "false": false_rate(other, heard(t))}
                         for cost, t in tuned.items()}
+        n_commands = len(commands)
+        phone = phone_only[name]
         report[name].update({
+            f"phone_loop_margin_false_cost_{MODULE_FALSE_COST:g}": {"thresholds": phone_tuned, **score(phone[:n_commands], heard(phone_tuned)),
+                                               "false": false_rate(phone[n_commands:], heard(phone_tuned))},
             # Every utterance's best phrase, nothing rejected: the ceiling any threshold can reach.
             "grammar_no_rejection": {**score(commands, heard(off)), "false": false_rate(other, heard(off))},
             "keyphrase_spotting": {"threshold": kws_best, **score(commands, kws_heard(kws_best)), "false": false_rate(other, kws_heard(kws_best))},
         })
         # What was decoded, thresholds off, so that other operating points can be read off without decoding.
-        report[name]["candidates"] = [[[h.phrase, round(h.start_s, 2), round(h.end_s, 2), round(h.margin, 3) if math.isfinite(h.margin) else 1e9]
+        report[name]["candidates"] = [[[h.phrase, round(h.start_s, 2), round(h.end_s, 2), round(h.margin, 3) if math.isfinite(h.margin) else 1e9,
+                                        [round(f, 3) for f in h.features]]
                                        for h in t.candidates] for t in commands + other]
     report["seconds"] = round(time.perf_counter() - began, 1)
-    methods = [f"grammar_false_cost_{cost:g}" for cost in FALSE_COSTS] + ["grammar_no_rejection", "keyphrase_spotting"]
+    # Wall time of recognize() (cutting, spectral subtraction, decoding) per decoded utterance.
+    report["ms_per_utterance"] = round(1000 * sum(t for t, _ in TIMING) / max(sum(n for _, n in TIMING), 1), 1)
+    methods = [f"grammar_false_cost_{cost:g}" for cost in FALSE_COSTS] + [f"phone_loop_margin_false_cost_{MODULE_FALSE_COST:g}", "grammar_no_rejection", "keyphrase_spotting"]
     for name in sets:
         for method in methods:
             r = report[name][method]
@@ -288,9 +382,11 @@ def main() -> int:
                   f"per SNR {r['per_snr']}  per noise {r['per_noise']}  wrong phrase {r['wrong_phrase']}  "
                   f"false {r['false']['per_10_min']:.2f}/10 min ({r['false']['false_commands']} in {r['false']['minutes']:.1f} min)")
     module = f"grammar_false_cost_{MODULE_FALSE_COST:g}"
+    print(f"recognize(): {report['ms_per_utterance']} ms per decoded utterance")
     print("per phrase, held out, the module's operating point:", report["held_out"][module]["per_phrase"])
     print(markdown(f"held out, {module}", report["held_out"][module]))
     print("thresholds by false cost:", tuned, "(module's up to date)" if report["module_thresholds_up_to_date"] else "(module's differ)")
+    print("confidence fitted:", fitted, "(module's up to date)" if report["module_confidence_up_to_date"] else "(module's differ)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))
     args.out.with_suffix(".md").write_text(

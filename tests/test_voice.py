@@ -14,7 +14,7 @@ from test_recorder import start_cli_recorder
 
 from watchdemo.cli import main
 from watchdemo.record import protocol
-from watchdemo.record.voice import COMMANDS, Recognizer, datagram_samples, hear, to_16k
+from watchdemo.record.voice import COMMANDS, PAD_S, Recognizer, datagram_samples, hear, to_16k
 from watchdemo.sim.speech import Utterance, speech_track
 from watchdemo.sim.virtual_session import make_session
 
@@ -43,7 +43,17 @@ def test_each_command_is_heard_at_its_time(recognizer):
     heard = hear(track, RATE, recognizer)
     assert [h.phrase for h in heard] == list(COMMANDS)
     for h, u in zip(heard, said):
-        assert abs(h.start_s - u.t_s) < 0.25
+        assert abs(h.start_s - u.t_s) <= PAD_S + 0.02  # the phrase can take in the padding (PAD_S)
+
+
+def test_markers_are_heard_in_white_noise_at_10_db(recognizer):
+    from watchdemo.record.voice import FEATURES, MARKER_PHRASES
+
+    said = [Utterance(0.8, MARKER_PHRASES["start"], "en-us"), Utterance(3.0, MARKER_PHRASES["stop"], "en-gb")]
+    track = speech_track(said, 5.5, snr_db=10, noise_kind="white", seed=1)
+    heard = hear(track, RATE, recognizer)
+    assert [h.phrase for h in heard] == [u.text for u in said]
+    assert all(len(h.features) == len(FEATURES) and h.margin >= recognizer.thresholds[h.phrase] for h in heard)
 
 
 def test_ordinary_speech_and_noise_give_no_command(recognizer):
@@ -73,6 +83,32 @@ def test_blockwise_resampling_equals_one_pass():
     samples = (np.random.default_rng(1).standard_normal(3 * RATE + 7) * 3000).astype(np.int16)
     whole = np.clip(np.round(resample_poly(samples.astype(float), 4, 11)), -32768, 32767).astype(np.int16)
     np.testing.assert_array_equal(to_16k(samples, RATE), whole)
+
+
+def test_blockwise_denoising_equals_one_pass():
+    from watchdemo.record.voice import _subtract, denoise
+
+    samples = speech_track([Utterance(20.0, "stop"), Utterance(31.0, "go back")], 70.0, snr_db=5, noise_kind="pink", seed=6)
+    samples = to_16k(samples, RATE)  # 70 s: three blocks
+    whole = np.clip(np.round(_subtract(samples.astype(float))), -32768, 32767).astype(np.int16)
+    np.testing.assert_array_equal(denoise(samples), whole)
+
+
+def test_denoising_takes_out_steady_noise_and_keeps_the_speech():
+    from watchdemo.record.voice import denoise
+    from watchdemo.sim.speech import synthesize
+
+    track = to_16k(speech_track([Utterance(2.0, "open gripper")], 8.0, snr_db=5, noise_kind="white", seed=7), RATE)
+    cleaned = denoise(track).astype(float)
+    spoken = slice(2 * 16000, int((2.0 + len(synthesize("open gripper")) / RATE) * 16000))
+    quiet = slice(4 * 16000, 7 * 16000)
+
+    def db(x):
+        return 10 * np.log10(np.mean(np.square(x)))
+
+    # Mild on purpose (OVER_SUBTRACTION): 4 dB of the noise goes, under 1 dB of speech and noise together.
+    assert db(cleaned[quiet]) < db(track[quiet].astype(float)) - 3
+    assert db(cleaned[spoken]) > db(track[spoken].astype(float)) - 1.5
 
 
 def test_voice_cli_reads_a_wav_of_another_rate(tmp_path, capsys):
@@ -168,7 +204,7 @@ def test_demos_build_takes_the_markers_from_voice_and_says_so(marked_by_voice, t
     _, recorded = marked_by_voice
     demo_set = build_demos([recorded.path], None, mc_samples=0, plot=False)
     assert len(demo_set.demos) == 2 and all(d["segment_source"] == "events" for d in demo_set.demos)
-    assert any("markers came from voice (heard 2 'start demo', 2 'end demo', 0 'discard demo')" in n for n in demo_set.manifest["notes"])
+    assert any("markers came from voice (heard 2 'begin recording', 2 'finish recording', 0 'delete recording')" in n for n in demo_set.manifest["notes"])
 
 
 def test_watch_say_needs_seconds_and_a_phrase(capsys):
@@ -186,9 +222,9 @@ def test_a_phrase_past_the_session_end_is_refused(capsys):
     "kinds, trusted",
     [
         (["start", "stop", "start", "discard"], True),
-        (["start", "stop", "start"], False),  # the last 'end demo' was missed
-        (["start", "start", "stop"], False),  # an 'end demo' in between was missed
-        (["stop", "start", "stop"], False),  # a 'start demo' was missed
+        (["start", "stop", "start"], False),  # the last 'finish recording' was missed
+        (["start", "start", "stop"], False),  # an 'finish recording' in between was missed
+        (["stop", "start", "stop"], False),  # a 'begin recording' was missed
         ([], False),
     ],
 )

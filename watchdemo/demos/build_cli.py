@@ -26,7 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="segment sessions into demos, estimate the wrist path, retarget and replay them in the env",
         description=(
             "For each session: find the demos (from its /demo/events markers, else from the markers spoken in "
-            "its audio: 'start demo', 'end demo', 'discard demo', with a note; else from the rests between placements), "
+            "its audio: 'begin recording', 'finish recording', 'delete recording', with a note; else from the rests between placements), "
             "estimate each demo's wrist path with the pose model (mean and MC-dropout spread), "
             "place it in the robot's world with the session's placement, snap its goal onto the shelf board, "
             "resample it to the env's control rate and horizon, and replay it in the env to get "

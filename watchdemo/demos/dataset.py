@@ -484,7 +484,7 @@ def _markers(session: Any) -> tuple[list[dict[str, Any]], str | None]:
 def _paired(events: list[dict[str, Any]]) -> bool:
     """Whether markers come as start, then stop or discard, again and again: none was missed.
 
-    The recogniser misses phrases (``experiments/voice_commands.py``); a missed 'end demo' would
+    The recogniser misses phrases (``experiments/voice_commands.py``); a missed 'finish recording' would
     drop a demo, so markers that do not pair up are not trusted at all.
     """
     kinds = [e["kind"] for e in events]

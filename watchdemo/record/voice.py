@@ -1,7 +1,7 @@
 """Offline voice commands in the watch's microphone stream: pocketsphinx, restricted to a few phrases.
 
 The paper's four robot commands (:data:`COMMANDS`) and three recording markers (:data:`MARKERS`),
-found in 16-bit PCM of any rate (the watch sends 44,000 Hz) in four steps, chosen on synthetic
+found in 16-bit PCM of any rate (the watch sends 44,000 Hz) in five steps, chosen on synthetic
 speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice_commands.py``:
 
 1. Resample to pocketsphinx's 16 kHz (``scipy.signal.resample_poly``, in blocks).
@@ -10,20 +10,27 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
    follows steady noise and babble alike, where a fixed or low-percentile floor lets babble merge
    everything into one long piece. Commands are said on their own, so pieces longer than
    :data:`MAX_UTTERANCE_S` are ordinary speech and are not decoded.
-3. Decode each utterance, with :data:`PAD_S` either side, three times: against a grammar of the
-   phrases only (which phrase fits best, and where), and against two garbage models, what else it
-   could have been: pocketsphinx's general English language model, and any sequence of phones.
-4. The phrase is heard when its grammar score beats the better garbage model's by its threshold
-   (:data:`THRESHOLDS`, per frame). Measured while developing, on the tuning voices: against the
-   phone loop alone, right commands' median margin was 1.4 and false ones' -7.7, but a tenth of the
-   right ones scored below -6.9 and a tenth of the false ones above -1.9; against the general model
-   alone (its decodes of synthetic speech are poor) keeping 72% of right commands let through 117
-   false ones per 10 minutes.
+3. Take the noise out (:func:`denoise`): spectral subtraction against the running minimum of
+   each frequency's power over :data:`NOISE_WINDOW_S`. The cutting of step 2 still sees the audio
+   as it came.
+4. Decode each utterance, with :data:`PAD_S` either side, three times: against a grammar of the
+   phrases (which phrase fits best, and where), against the same grammar without that phrase (the
+   best rival), and against any sequence of phones (what else it could have been).
+5. The phrase is heard when its confidence, a logistic regression over how far its score beats the
+   phone loop's and the rival's, how far its length is from the phrase's usual one, and the length
+   of the utterance (:data:`CONFIDENCE_WEIGHTS`), reaches its threshold (:data:`THRESHOLDS`).
+   Measured while developing, on the tuning voices: the phone-loop margin alone, the old rule, kept
+   52% of commands at 5.5 false ones per 10 minutes; all the features 69% at 2.2. A margin over
+   pocketsphinx's general English model added nothing and cost 330 ms per utterance.
 
-Held out (``experiments/results/voice_commands.json``): 42% of commands heard, 7.8 false commands per
-10 minutes; keyphrase spotting (pocketsphinx's ``kws`` search) hears 8% with as many false ones, and
-the grammar with nothing rejected, the ceiling of any threshold, 79%. The targets (97%, 1 per 10
-minutes) are not met: pocketsphinx's acoustic model fits espeak-ng's synthetic voices poorly.
+Held out (six other voices at 130/160/190 wpm, 378 commands, 9 minutes of other speech and noise;
+``nice -n 15 .venv/bin/python experiments/voice_commands.py``, ``experiments/results/voice_commands.json``):
+54% of commands heard (77/52/32% at 20/10/5 dB SNR; 31% in babble), none taken for another phrase,
+3.3 false commands per 10 minutes, 99 ms per utterance. Before (no denoising, phone-loop and
+general-model margins, "start demo"/"end demo"/"discard demo"): 42% and 7.8 per 10 minutes, at about
+400 ms per utterance. The closed-set ceiling, every utterance's best phrase with nothing rejected, is
+82% (91/83/71%), so no rejection can reach the targets (97%, 1 per 10 minutes): pocketsphinx's
+acoustic model fits espeak-ng's synthetic voices poorly, and worse in noise.
 """
 
 from __future__ import annotations
@@ -41,9 +48,17 @@ from watchdemo.record import protocol
 
 #: The paper's robot commands.
 COMMANDS = ("stop", "follow me", "open gripper", "go back")
-#: Recording markers, by the ``/demo/events`` kind each stands for. Two words each, so that none is as
-#: short as "stop" or as common as "start" or "done" alone (one-word markers were not measured).
-MARKERS = {"start demo": "start", "end demo": "stop", "discard demo": "discard"}
+#: Recording markers, by the ``/demo/events`` kind each stands for. Measured while developing, best
+#: phrase with nothing rejected, the four commands and three markers, tuning voices at 130/160/190
+#: wpm, 20/10/5 dB SNR, 54 of each phrase: "start demo", "end demo", "discard demo" 81.5% of markers
+#: ("discard demo" 61%: "start demo" for it); "begin recording", "finish recording", "delete
+#: recording" 86.5% (85/85/89%), the commands as well heard with either (83%). One-word markers
+#: ("record now", "finished", "cancel that": 83%) and others ("scrap that" 48%, "that's a wrap" 57%)
+#: did worse. Held out the ranking is not confirmed: with nothing rejected "finish recording" came
+#: out as "delete recording" 22 times in 54 (with the thresholds, 0 times), and the old markers'
+#: ceiling was 84% to these 82%: with this pipeline, tuned at 160 wpm only and false cost 5, the old
+#: markers gave 58% heard at 6.7 false per 10 minutes, these 56% at 3.3 (measured while developing).
+MARKERS = {"begin recording": "start", "finish recording": "stop", "delete recording": "discard"}
 #: The marker phrase of each event kind.
 MARKER_PHRASES = {kind: phrase for phrase, kind in MARKERS.items()}
 #: Every phrase the recogniser listens for.
@@ -63,30 +78,68 @@ FLOOR_FRAMES = 300
 #: voices: 3 dB keeps 96-100% of commands in one piece at 5 dB SNR, white, pink and babble alike;
 #: 6 dB loses a fifth of them at 5 dB.
 RISE_DB = 3.0
-#: Speech pieces closer than this are one utterance (the closure in "stop", the gap in "start demo").
+#: Speech pieces closer than this are one utterance (the closure in "stop", the gap in "begin recording").
 BRIDGE_S = 0.3
 #: Shorter pieces are clicks, not words.
 MIN_UTTERANCE_S = 0.15
-#: Longer pieces are sentences, not commands (the longest phrase, "discard demo" at 130 wpm in the
-#: slowest espeak-ng voice, lasts 1.3 s).
+#: Longer pieces are sentences, not commands (the longest phrase, "finish recording" at 130 wpm in
+#: the slowest espeak-ng voice, lasts 1.4 s).
 MAX_UTTERANCE_S = 2.5
 #: Audio decoded either side of an utterance: weak consonants at its ends fall below the threshold.
+#: In denoised audio the grammar can stretch a phrase over this padding, so its times can be up to
+#: this early or late (tests/test_voice.py: "go back" 0.31 s early at 20 dB).
 PAD_S = 0.3
 #: Beam widths of the grammar search: with the defaults (1e-48) the right phrase is pruned for voices
 #: far from the acoustic model's (measured while developing: British "stop" came out as "open").
 GRAMMAR_BEAMS = {"beam": 1e-80, "wbeam": 1e-60, "pbeam": 1e-80}
-#: Minimum score margin per frame over the better garbage model, per phrase (log base 1.0001,
-#: pocketsphinx's units): experiments/voice_commands.py's operating point where a false command
-#: costs five missed ones, tuned on its six tuning voices. On its six held-out voices that hears
-#: 42% of commands (68% at 20 dB SNR, 19% at 5 dB) with 7.8 false commands per 10 minutes of other
-#: speech and noise, far from the 97% and 1 per 10 minutes wanted: the closed-set ceiling is only
-#: 79% (98% at 20 dB), and no threshold on these margins separates commands from other speech well.
+#: Spectral subtraction before decoding (:func:`denoise`): noise power is the running minimum of the
+#: smoothed power spectrum over this many seconds, per frequency, times :data:`NOISE_BIAS`.
+NOISE_WINDOW_S = 3.0
+#: The minimum of smoothed noise power lies below its mean; this brings it back up.
+NOISE_BIAS = 1.5
+#: Subtracted noise power, in multiples of its estimate (over-subtraction), and the least gain left.
+#: Measured while developing, best phrase with nothing rejected, 252 tuning-voice utterances at
+#: 130/160/190 wpm: 84.1% without it (100/83/69% at 20/10/5 dB SNR), 88.1% with 3 x and 0.1
+#: (97/91/77%); 2 x gave 86%, 4 x 80%, a Wiener filter 82-85%; pocketsphinx's own ``remove_noise``
+#: and batch CMN changed nothing. Mild: it takes 3-4 dB of white or pink noise out between words
+#: at 5 dB SNR and under 1 dB where speech is, and nothing of babble (tests/test_voice.py).
+OVER_SUBTRACTION = 3.0
+GAIN_FLOOR = 0.1
+#: The features of an utterance that the confidence weighs (:data:`CONFIDENCE_WEIGHTS`): grammar
+#: score over the phone loop's and over the best other phrase's, per frame (log base 1.0001, capped
+#: at 20); how far the phrase's length is from its usual (|log ratio| to :data:`EXPECTED_FRAMES`);
+#: the part of the decoded audio the phrase covers; the decoded audio's length, seconds.
+FEATURES = ("over_phones", "over_second", "length_deviation", "phrase_fraction", "seconds")
+#: Median length of each phrase in frames, right decodes of the tuning voices.
+EXPECTED_FRAMES = {
+    "stop": 58.0, "follow me": 75.0, "open gripper": 84.0, "go back": 85.0,
+    "begin recording": 117.0, "finish recording": 133.5, "delete recording": 106.0,
+}
+#: Logistic regression of "this is the phrase said" on :data:`FEATURES`, fitted on the tuning voices
+#: by experiments/voice_commands.py (L2 0.01 on standardised features and the phrases' offsets): the
+#: log odds are ``CONFIDENCE_BIAS[phrase] + sum(weight * feature)``. Measured while developing
+#: (tuning set, 126 commands, 9 minutes of other speech and noise, one threshold): margin over the
+#: phone loop alone kept 52% of commands at 5.5 false per 10 minutes; adding the other features 69%
+#: at 2.2. A score over pocketsphinx's general English model added nothing and cost 330 ms per
+#: utterance, so it is gone. Held out, the benchmark's: 54% at 3.3 false per 10 minutes, where the
+#: phone-loop margin alone, tuned the same way, hears 51% at 4.4.
+CONFIDENCE_WEIGHTS = (0.136, 0.131, -2.358, -0.347, -0.683)
+CONFIDENCE_BIAS = {
+    "stop": 2.522, "follow me": 2.418, "open gripper": 1.414, "go back": 2.53,
+    "begin recording": 2.578, "finish recording": 2.689, "delete recording": 1.686,
+}
+#: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per phrase: experiments/voice_commands.py's
+#: operating point where a false command costs 20 missed ones, tuned on its six tuning voices (the
+#: fewest false commands there: 5.5 per 10 minutes, 59% heard). Held out: 54% heard, 3.3 false.
 THRESHOLDS = {
-    "stop": -1.1, "follow me": 0.59, "open gripper": 4.52, "go back": -1.55,
-    "start demo": -1.32, "end demo": 2.69, "discard demo": 0.25,
+    "stop": 1.01, "follow me": 2.05, "open gripper": 1.88, "go back": 0.92,
+    "begin recording": 1.92, "finish recording": 0.11, "delete recording": 2.38,
 }
 
 _LOG_BASE = math.log(1.0001)
+_CAP = 20.0  # features over a rival are capped here (log base 1.0001 per frame)
+_STFT_SIZE = 512  # spectral subtraction's frames, samples (32 ms)
+_DENOISE_BLOCK_S = 30  # seconds per block of spectral subtraction
 _RESAMPLE_BLOCK = 11 * 4096  # input samples per resampling block at 44 kHz
 _RESAMPLE_CONTEXT = 11 * 64  # context either side of a block: more than the filter's half length
 
@@ -98,13 +151,16 @@ class Heard:
     Attributes:
         phrase: one of :data:`PHRASES`.
         start_s, end_s: where it was said, seconds from the start of the audio given.
-        margin: its score over the better garbage model, per frame (at least its threshold).
+        margin: its confidence, the log odds that it is the phrase said (at least its threshold;
+            :data:`CONFIDENCE_WEIGHTS`).
+        features: what the confidence weighed, in the order of :data:`FEATURES`.
     """
 
     phrase: str
     start_s: float
     end_s: float
     margin: float
+    features: tuple[float, ...] = ()
 
 
 def to_16k(samples: np.ndarray, rate_hz: int) -> np.ndarray:
@@ -149,27 +205,62 @@ def utterances(samples_16k: np.ndarray) -> list[tuple[float, float]]:
     return [(a, b) for a, b in pieces if MIN_UTTERANCE_S <= b - a <= MAX_UTTERANCE_S]
 
 
+def denoise(samples_16k: np.ndarray) -> np.ndarray:
+    """Spectral subtraction (see :data:`OVER_SUBTRACTION`), in blocks, so a session's hour fits in memory.
+
+    512-sample frames, hop 256, square-root Hann windows (so the frames add back up exactly); each
+    block is processed with :data:`NOISE_WINDOW_S` of context either side, so the result equals one
+    pass over the whole audio.
+    """
+    samples = np.asarray(samples_16k, dtype=np.int16)
+    hop = _STFT_SIZE // 2
+    context = int(np.ceil((NOISE_WINDOW_S + 0.5) * RATE_HZ / hop)) * hop
+    block = _DENOISE_BLOCK_S * RATE_HZ // hop * hop
+    out = np.zeros(len(samples), np.int16)
+    for start in range(0, len(samples), block):
+        lo, hi = max(start - context, 0), min(start + block + context, len(samples))
+        cleaned = _subtract(samples[lo:hi].astype(np.float64))
+        out[start : min(start + block, len(samples))] = cleaned[start - lo : start - lo + block]
+    return out
+
+
+def _subtract(x: np.ndarray) -> np.ndarray:
+    """Spectral subtraction of one block (float samples), int-valued floats out."""
+    size, hop = _STFT_SIZE, _STFT_SIZE // 2
+    window = np.sqrt(np.hanning(size + 1)[:size])
+    padded = np.concatenate([np.zeros(size), x, np.zeros(size)])
+    count = (len(padded) - size) // hop + 1
+    index = np.arange(size)[None, :] + hop * np.arange(count)[:, None]
+    spectrum = np.fft.rfft(padded[index] * window, axis=1)
+    power = np.abs(spectrum) ** 2
+    smooth = uniform_filter1d(power, 5, axis=0)
+    floor = minimum_filter1d(smooth, int(NOISE_WINDOW_S * RATE_HZ / hop), axis=0, mode="nearest") * NOISE_BIAS
+    floor = uniform_filter1d(floor, 9, axis=0)
+    gain = np.sqrt(np.maximum(1.0 - OVER_SUBTRACTION * floor / np.maximum(power, 1e-9), GAIN_FLOOR**2))
+    frames = np.fft.irfft(spectrum * gain, size, axis=1) * window
+    out = np.zeros(len(padded))
+    out[: count * hop].reshape(count, hop)[:] += frames[:, :hop]
+    out[hop : (count + 1) * hop].reshape(count, hop)[:] += frames[:, hop:]
+    return np.clip(np.round(out[size : size + len(x)]), -32768, 32767)
+
+
 class Recognizer:
-    """pocketsphinx with the phrase grammar and two garbage models (see the module docstring).
+    """pocketsphinx with the phrase grammar, a phone loop and a confidence (see the module docstring).
 
     Args:
         phrases: the phrases to listen for (default :data:`PHRASES`); words must be in the dictionary.
-        thresholds: minimum margin per phrase (default :data:`THRESHOLDS`).
+        thresholds: minimum confidence per phrase (default :data:`THRESHOLDS`).
     """
 
     def __init__(self, phrases: Sequence[str] = PHRASES, thresholds: dict[str, float] | None = None):
         from pocketsphinx import Decoder, get_model_path
 
         model = get_model_path()
-        common = {
-            "hmm": os.path.join(model, "en-us", "en-us"),
-            "dict": os.path.join(model, "en-us", "cmudict-en-us.dict"),
-            "loglevel": "FATAL",
-            "bestpath": False,
-        }
         self.thresholds = {**THRESHOLDS, **(thresholds or {})}
-        self._grammar = Decoder(**common, **GRAMMAR_BEAMS)
-        self._general = Decoder(**common, lm=os.path.join(model, "en-us", "en-us.lm.bin"))
+        self._grammar = Decoder(
+            hmm=os.path.join(model, "en-us", "en-us"), dict=os.path.join(model, "en-us", "cmudict-en-us.dict"),
+            loglevel="FATAL", bestpath=False, **GRAMMAR_BEAMS,
+        )
         self._tokens: dict[str, str] = {}
         for phrase in phrases:
             words = [self._grammar.lookup_word(word) for word in phrase.split()]
@@ -179,24 +270,37 @@ class Recognizer:
                 token = f"cmd_{phrase.replace(' ', '_')}_{number}"
                 self._grammar.add_word(token, pronunciation, True)
                 self._tokens[token] = phrase
-        grammar = f"#JSGF V1.0;\ngrammar commands;\npublic <command> = {' | '.join(self._tokens)};\n"
-        self._grammar.add_jsgf_string("commands", grammar)
+
+        def grammar(tokens: Iterable[str]) -> str:
+            return f"#JSGF V1.0;\ngrammar commands;\npublic <command> = {' | '.join(tokens)};\n"
+
+        self._grammar.add_jsgf_string("commands", grammar(self._tokens))
+        # Each phrase's rivals: the grammar without it, for the score of the best other phrase.
+        self._phrases = list(dict.fromkeys(self._tokens.values()))
+        for number, phrase in enumerate(self._phrases):
+            rivals = [t for t, p in self._tokens.items() if p != phrase]
+            if rivals:
+                self._grammar.add_jsgf_string(f"rivals_{number}", grammar(rivals))
         self._grammar.add_allphone_file("phones", os.path.join(model, "en-us", "en-us-phone.lm.bin"))
 
     def recognize(self, samples_16k: np.ndarray) -> list[Heard]:
-        """The phrases heard in 16 kHz int16 audio, in time order."""
+        """The phrases heard in 16 kHz int16 audio, in time order (cut on the audio, decoded denoised)."""
         samples_16k = np.asarray(samples_16k, dtype=np.int16)
+        pieces = utterances(samples_16k)
+        if not pieces:
+            return []
+        cleaned = denoise(samples_16k)
         heard = []
-        for start_s, end_s in utterances(samples_16k):
+        for start_s, end_s in pieces:
             lo = max(int((start_s - PAD_S) * RATE_HZ), 0)
-            found = self.decode(samples_16k[lo : int((end_s + PAD_S) * RATE_HZ)])
+            found = self.decode(cleaned[lo : int((end_s + PAD_S) * RATE_HZ)])
             if found is not None and found.margin >= self.thresholds[found.phrase]:
                 offset = lo / RATE_HZ
                 heard.append(dataclasses.replace(found, start_s=found.start_s + offset, end_s=found.end_s + offset))
         return heard
 
     def decode(self, piece: np.ndarray) -> Heard | None:
-        """The best phrase for one utterance and its margin over the garbage models, whatever its size."""
+        """The best phrase for one utterance, as it is (no :func:`denoise`), and its confidence."""
         self._grammar.activate_search("commands")
         grammar = _decode(self._grammar, piece)
         if grammar is None:
@@ -205,12 +309,25 @@ class Recognizer:
         words = [s for s in segments if s.word in self._tokens]
         if not words:
             return None
-        self._grammar.activate_search("phones")
-        # A garbage model without a full path (the general one, on very short pieces) has nothing to beat.
-        garbage = [g[0] for g in (_decode(self._grammar, piece), _decode(self._general, piece)) if g is not None]
-        margin = (score - max(garbage)) / max(frames, 1) if garbage else math.inf
+        phrase = self._tokens[words[0].word]
+        frames = max(frames, 1)
+        # A rival without a full path (nothing else fits) is as far behind as the cap.
+        over = []
+        for search in ("phones", f"rivals_{self._phrases.index(phrase)}"):
+            if search != "phones" and len(self._phrases) == 1:
+                rival = None
+            else:
+                self._grammar.activate_search(search)
+                rival = _decode(self._grammar, piece)
+            over.append(_CAP if rival is None else min((score - rival[0]) / frames, _CAP))
         first, last = words[0], words[-1]
-        return Heard(self._tokens[first.word], first.start_frame * FRAME_S, (last.end_frame + 1) * FRAME_S, margin)
+        phrase_frames = last.end_frame + 1 - first.start_frame
+        features = (
+            over[0], over[1], abs(math.log(max(phrase_frames, 1) / EXPECTED_FRAMES.get(phrase, phrase_frames))),
+            phrase_frames / frames, frames * FRAME_S,
+        )
+        confidence = CONFIDENCE_BIAS.get(phrase, 0.0) + sum(w * f for w, f in zip(CONFIDENCE_WEIGHTS, features))
+        return Heard(phrase, first.start_frame * FRAME_S, (last.end_frame + 1) * FRAME_S, confidence, features)
 
 
 def hear(samples: np.ndarray, rate_hz: int, recognizer: Recognizer | None = None) -> list[Heard]:

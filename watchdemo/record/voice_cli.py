@@ -70,7 +70,7 @@ def _voice(args: argparse.Namespace) -> int:
         seconds = (int(session.audio_time_ns[-1]) - start_ns) / 1e9 + 1.0 / protocol.AUDIO_SAMPLE_RATE_HZ
         heard = [((begin - start_ns) / 1e9, h) for h, begin, _ in session_heard(session)]
     for t, h in heard:
-        print(f"{t:8.2f} s  {h.phrase:<13} (lasts {h.end_s - h.start_s:.2f} s, margin {h.margin:.1f})")
+        print(f"{t:8.2f} s  {h.phrase:<16} (lasts {h.end_s - h.start_s:.2f} s, confidence {h.margin:.1f})")
     print(f"heard {len(heard)} phrase(s) in {seconds:.1f} s of audio")
     if args.json:
         print(json.dumps({"commands": [{"t": round(t, 3), "command": h.phrase} for t, h in heard], "seconds": round(seconds, 3)}))

@@ -94,7 +94,7 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
     voice.add_argument("--say", type=said, default=None, metavar="T:PHRASE,...",
                        help="phrases to say and when, seconds from the stream's start, e.g. '2.0:stop,5.5:follow me'")
     voice.add_argument("--say-markers", action="store_true",
-                       help="a shelf task: say the demo markers ('start demo' before each placement, 'end demo' after)")
+                       help="a shelf task: say the demo markers ('begin recording' before each placement, 'finish recording' after)")
     voice.add_argument("--voice", choices=VOICES, default="en-us", help="espeak-ng voice (default: %(default)s)")
     voice.add_argument("--speech-rate", type=int, default=160, metavar="WPM",
                        help="speaking rate, words per minute (default: %(default)s)")

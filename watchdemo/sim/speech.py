@@ -202,8 +202,8 @@ def _talker(n_samples: int, rng: np.random.Generator) -> np.ndarray:
 def marker_utterances(events: Sequence[dict], voice: str = "en-us", speed_wpm: int = 160) -> list[Utterance]:
     """What a person marking their demos says: the marker phrase of each ``start``/``stop`` event.
 
-    ``start demo`` ends :data:`MARKER_LEAD_S` before the demo's first movement (people speak, then
-    move), ``end demo`` starts :data:`MARKER_LEAD_S` after its placing hold ends, so the recogniser's
+    ``begin recording`` ends :data:`MARKER_LEAD_S` before the demo's first movement (people speak, then
+    move), ``finish recording`` starts :data:`MARKER_LEAD_S` after its placing hold ends, so the recogniser's
     events (:func:`watchdemo.record.voice.voice_events`) fall where the session's true markers are.
     """
     from watchdemo.record.voice import MARKER_PHRASES
