@@ -26,7 +26,7 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
 Held out (six other voices at 130/160/190 wpm, 378 commands, 9 minutes of other speech and noise;
 ``nice -n 15 .venv/bin/python experiments/voice_commands.py``, ``experiments/results/voice_commands.json``):
 54% of commands heard (77/52/32% at 20/10/5 dB SNR; 31% in babble), none taken for another phrase,
-3.3 false commands per 10 minutes, 99 ms per utterance. Before (no denoising, phone-loop and
+3.3 false commands per 10 minutes, 100-120 ms per utterance. Before (no denoising, phone-loop and
 general-model margins, "start demo"/"end demo"/"discard demo"): 42% and 7.8 per 10 minutes, at about
 400 ms per utterance. The closed-set ceiling, every utterance's best phrase with nothing rejected, is
 82% (91/83/71%), so no rejection can reach the targets (97%, 1 per 10 minutes): pocketsphinx's
@@ -122,7 +122,7 @@ EXPECTED_FRAMES = {
 #: phone loop alone kept 52% of commands at 5.5 false per 10 minutes; adding the other features 69%
 #: at 2.2. A score over pocketsphinx's general English model added nothing and cost 330 ms per
 #: utterance, so it is gone. Held out, the benchmark's: 54% at 3.3 false per 10 minutes, where the
-#: phone-loop margin alone, tuned the same way, hears 51% at 4.4.
+#: phone-loop margin alone, tuned the same way, hears 46% at 4.4.
 CONFIDENCE_WEIGHTS = (0.136, 0.131, -2.358, -0.347, -0.683)
 CONFIDENCE_BIAS = {
     "stop": 2.522, "follow me": 2.418, "open gripper": 1.414, "go back": 2.53,
