@@ -84,6 +84,7 @@ def test_commands_switch_the_robot_only_where_they_apply_and_a_stall_stops_it():
 @needs_espeak
 def test_the_sliding_recogniser_hears_commands_as_the_stream_comes_in():
     from watchdemo.live.voice_stream import SETTLE_S, SlidingRecognizer
+    from watchdemo.record.voice import PAD_S
     from watchdemo.sim.speech import Utterance, speech_track
 
     said = [Utterance(1.0, "follow me"), Utterance(4.0, "open gripper", "en-gb")]
@@ -94,7 +95,7 @@ def test_the_sliding_recogniser_hears_commands_as_the_stream_comes_in():
             heard.append((found, (start + 1024) / 44_000))
     assert [h.phrase for h, _ in heard] == ["follow me", "open gripper"]
     for (found, decided_s), utterance in zip(heard, said):
-        assert abs(found.start_ns / 1e9 - utterance.t_s) < 0.25
+        assert abs(found.start_ns / 1e9 - utterance.t_s) < PAD_S + 0.05  # denoised, a start may come a pad early
         assert decided_s - found.end_ns / 1e9 < SETTLE_S + 0.5  # acted on within a second of its end
 
 

@@ -40,7 +40,7 @@ SETTLE_S = 0.7
 
 @dataclasses.dataclass(frozen=True)
 class HeardCommand:
-    """A phrase heard live: what, its margin, and host times (ns) it began, ended and was decided."""
+    """A phrase heard live: what, its confidence, and host times (ns) it began, ended and was decided."""
 
     phrase: str
     margin: float
@@ -88,24 +88,23 @@ class SlidingRecognizer:
         return self._look(np.concatenate(self._chunks), 0.0)
 
     def _look(self, window: np.ndarray, settle_s: float) -> list[HeardCommand]:
-        from watchdemo.record.voice import PAD_S, RATE_HZ, to_16k, utterances
+        from watchdemo.record.voice import PAD_S, RATE_HZ, denoise, to_16k, utterances
 
         samples = to_16k(window, protocol.AUDIO_SAMPLE_RATE_HZ)
         origin_s = self._first / protocol.AUDIO_SAMPLE_RATE_HZ
         final_before = len(samples) / RATE_HZ - settle_s
+        pieces = [(start_s, end_s) for start_s, end_s in utterances(samples)
+                  if end_s <= final_before and origin_s + start_s > self._decoded_until_s and start_s >= PAD_S]
+        if not pieces:
+            return []
+        cleaned = denoise(samples)
         heard = []
-        for start_s, end_s in utterances(samples):
-            if end_s > final_before or origin_s + start_s <= self._decoded_until_s or start_s < PAD_S:
-                continue
+        for start_s, end_s in pieces:
             self._decoded_until_s = origin_s + end_s
-            lo = int((start_s - PAD_S) * RATE_HZ)
-            found = self.recognizer.decode(samples[lo : int((end_s + PAD_S) * RATE_HZ)])
-            if found is None or found.margin < self.recognizer.thresholds[found.phrase]:
-                continue
-            begin = origin_s + lo / RATE_HZ + found.start_s
-            end = origin_s + lo / RATE_HZ + found.end_s
-            heard.append(HeardCommand(found.phrase, float(found.margin), self._host_ns(begin), self._host_ns(end),
-                                      time.time_ns()))
+            found = self.recognizer.hear_piece(cleaned, start_s, end_s)
+            if found is not None:
+                heard.append(HeardCommand(found.phrase, float(found.margin), self._host_ns(origin_s + found.start_s),
+                                          self._host_ns(origin_s + found.end_s), time.time_ns()))
         return heard
 
     def _host_ns(self, seconds: float) -> int:

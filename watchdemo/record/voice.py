@@ -290,14 +290,17 @@ class Recognizer:
         if not pieces:
             return []
         cleaned = denoise(samples_16k)
-        heard = []
-        for start_s, end_s in pieces:
-            lo = max(int((start_s - PAD_S) * RATE_HZ), 0)
-            found = self.decode(cleaned[lo : int((end_s + PAD_S) * RATE_HZ)])
-            if found is not None and found.margin >= self.thresholds[found.phrase]:
-                offset = lo / RATE_HZ
-                heard.append(dataclasses.replace(found, start_s=found.start_s + offset, end_s=found.end_s + offset))
-        return heard
+        return [found for start_s, end_s in pieces if (found := self.hear_piece(cleaned, start_s, end_s)) is not None]
+
+    def hear_piece(self, cleaned_16k: np.ndarray, start_s: float, end_s: float) -> Heard | None:
+        """The phrase heard in one utterance of denoised audio (:data:`PAD_S` either side), if its
+        confidence reaches its threshold; times from the start of ``cleaned_16k``."""
+        lo = max(int((start_s - PAD_S) * RATE_HZ), 0)
+        found = self.decode(cleaned_16k[lo : int((end_s + PAD_S) * RATE_HZ)])
+        if found is None or found.margin < self.thresholds[found.phrase]:
+            return None
+        offset = lo / RATE_HZ
+        return dataclasses.replace(found, start_s=found.start_s + offset, end_s=found.end_s + offset)
 
     def decode(self, piece: np.ndarray) -> Heard | None:
         """The best phrase for one utterance, as it is (no :func:`denoise`), and its confidence."""
