@@ -55,8 +55,12 @@ TAIL_S = 12.0
 READY_WRIST = np.array([0.30, -0.05, -0.18])
 #: The cube's centre is aimed this high above the table before it is dropped, metres.
 DROP_HEIGHT = 0.07
-#: A person is content when the cube looks within this horizontal distance of the square's centre ...
+#: A person is content when the cube looks within this horizontal distance of the square's centre,
+#: and settles for a little less with every correction that did not get there (people trade time
+#: for accuracy; the estimate of a still arm wanders by a centimetre or two, so insisting on the
+#: first figure made most people of the tuning seeds use every correction they had) ...
 CONTENT_M = 0.012
+SETTLE_FOR_M_PER_CORRECTION = 0.003
 #: ... judging positions by eye with this error (standard deviation per axis), metres ...
 PERCEPTION_M = 0.003
 #: ... moving the hand this share of the error they see ...
@@ -231,7 +235,7 @@ class VirtualIntervener:
             error = self.aim - (seen + self.rng.normal(0.0, PERCEPTION_M, 3))
             self.report.steps.append(f"sees the cube {100 * np.hypot(*error[:2]):.1f} cm off the square, "
                                      f"{100 * error[2]:+.1f} cm in height")
-            if move and np.hypot(*error[:2]) < CONTENT_M and abs(error[2]) < 0.02:
+            if move and np.hypot(*error[:2]) < CONTENT_M + SETTLE_FOR_M_PER_CORRECTION * (move - 1) and abs(error[2]) < 0.02:
                 break
             self._move(self._wrist() + self.placement.rotation().T @ (GAIN * error) / self.placement.scale)
             self._wait(lambda v: v.tool_speed < STILL_SPEED, 2.5, stop, settle_s=STILL_S)
