@@ -33,11 +33,8 @@ def main() -> None:
     args = parser.parse_args()
 
     from watchdemo.envs.intervention import InterventionScene
-    from watchdemo.envs.intervention_worker import ScriptedWorker
-    from watchdemo.live.follow import FollowGate
-    from watchdemo.live.intervention import gate_workspace, placement_for
-    from watchdemo.live.session import LiveSession, clock_key
-    from watchdemo.live.task import InterventionTask
+    from watchdemo.live.intervention import intervention_session
+    from watchdemo.live.session import clock_key
     from watchdemo.live.view import LiveView
     from watchdemo.live.voice_stream import VoiceListener
     from watchdemo.pose.inference import STREAM_MC_SAMPLES, PosePredictor
@@ -52,13 +49,11 @@ def main() -> None:
     said = [Utterance(1.0 + 3.0 * k, COMMANDS[k % len(COMMANDS)]) for k in range(int(session.send_time_s[-1] // 3) - 1)]
     audio = speech_track(said, float(session.send_time_s[-1]), snr_db=20, seed=1)
     scene = InterventionScene(seed=1)
-    placement = placement_for(scene)
-    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace()))
     pose = PosePredictor.load().stream(session.subject.upper_arm_m, session.subject.lower_arm_m, STREAM_MC_SAMPLES)
     voice = VoiceListener()
     voice.wait_ready()
     view = LiveView(port=0)
-    live = LiveSession(pose, placement, task, voice, (view,), control_hz=1.0 / scene.dt)
+    live = intervention_session(scene, pose, voice=voice, views=(view,))
     scratch = RESULTS / "tmp"
     scratch.mkdir(parents=True, exist_ok=True)
     recorder = Recorder(scratch / "bench_live.mcap", session.recording_metadata(), host="127.0.0.1", port=0,
@@ -82,7 +77,7 @@ def main() -> None:
         return {f"p{q}": round(float(np.percentile(values, q)), 2) for q in (50, 90, 99)} | {"max": round(float(values.max()), 2)}
 
     record = {
-        "datagrams_sent": int(report.sent), "measured": int(len(pairs)), "rate_hz": 90, "mc_samples": STREAM_MC_SAMPLES,
+        "datagrams_sent": int(report.sent), "measured": len(pairs), "rate_hz": 90, "mc_samples": STREAM_MC_SAMPLES,
         "control_hz": round(1.0 / scene.dt), "send_to_robot_target_ms": stats(total), "send_to_receive_ms": stats(transit),
         "receive_to_robot_target_ms": stats(steer), "commands_said": len(said), "commands_heard": len(live.heard),
         "skipped_control_steps": live.skipped_steps, "load_average_before": round(load_before, 2),

@@ -18,8 +18,12 @@ from watchdemo.envs.intervention import InterventionScene
 from watchdemo.envs.intervention_worker import ScriptedWorker
 from watchdemo.live import channels
 from watchdemo.live.follow import STALL_S, FollowGate
-from watchdemo.live.intervention import gate_workspace, placement_for, run_once
-from watchdemo.live.session import LiveSession
+from watchdemo.live.intervention import (
+    gate_workspace,
+    intervention_session,
+    placement_for,
+    run_once,
+)
 from watchdemo.live.task import InterventionTask, Mode
 from watchdemo.record.session_io import read_session
 
@@ -106,11 +110,8 @@ def test_live_over_udp_records_as_record_does_and_adds_the_live_channels(tmp_pat
     from watchdemo.sim.virtual_watch import stream_session
 
     session = make_session(task="random", seconds=3.0, seed=5)
-    scene = InterventionScene(seed=1)
-    placement = placement_for(scene)
-    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace()))
     pose = PosePredictor.load().stream(session.subject.upper_arm_m, session.subject.lower_arm_m, 150)
-    live = LiveSession(pose, placement, task)
+    live = intervention_session(InterventionScene(seed=1), pose)
     recorder = Recorder(tmp_path / "live.mcap", session.recording_metadata(), host="127.0.0.1", port=0, listener=live)
     live.attach(recorder)
     stop = threading.Event()
@@ -158,9 +159,7 @@ def test_the_foxglove_view_serves_the_scene_over_a_websocket():
     websockets = pytest.importorskip("websockets")
     from watchdemo.live.view import TOPIC_SCENE, TOPIC_STATE, LiveView
 
-    scene = InterventionScene(seed=1)
-    placement = placement_for(scene)
-    live = LiveSession(None, placement, InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace())))
+    live = intervention_session(InterventionScene(seed=1), None)
     live._last_pose = (np.array([0.3, 0.0, -0.2]), np.array([0.0, 0.0, -0.3]), 0.05, False)
     view = LiveView(port=0)
 

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
-import threading
 from pathlib import Path
 
-from watchdemo.core.cli_options import add_placement_options, arm_length, port_number, positive, positive_int
+from watchdemo.core.cli_options import (
+    add_placement_options,
+    arm_length,
+    port_number,
+    positive,
+    positive_int,
+)
 from watchdemo.core.errors import UserError
 from watchdemo.record.protocol import AUDIO_PORT, CONVENTIONS, IMU_PORT
 
@@ -82,20 +86,14 @@ def _live(args: argparse.Namespace) -> int:
 
     from watchdemo.core.cli_options import placement_from_args
     from watchdemo.envs.intervention import InterventionScene
-    from watchdemo.envs.intervention_worker import ScriptedWorker
-    from watchdemo.live.follow import FollowGate
-    from watchdemo.live.intervention import gate_workspace, placement_for
-    from watchdemo.live.session import LiveSession
-    from watchdemo.live.task import InterventionTask
+    from watchdemo.live.intervention import intervention_session, placement_for
     from watchdemo.live.voice_stream import VoiceListener
     from watchdemo.pose.inference import STREAM_MC_SAMPLES, PosePredictor
     from watchdemo.pose.run import arm_lengths
+    from watchdemo.record.cli import check_out, run_until_stopped
     from watchdemo.record.recorder import Recorder, StatusPrinter
 
-    if args.out.exists() and not args.overwrite:
-        raise UserError(f"{args.out} exists; choose another --out or pass --overwrite")
-    if not args.out.parent.is_dir():
-        raise UserError(f"cannot write {args.out}: directory {args.out.parent} does not exist")
+    check_out(args.out, args.overwrite)
     scene = InterventionScene(seed=args.seed)
     placement = placement_from_args(args) or placement_for(scene)
     (upper, lower), note = arm_lengths({}, (args.upper_arm, args.lower_arm))
@@ -103,7 +101,6 @@ def _live(args: argparse.Namespace) -> int:
         print(f"note: {note}", file=sys.stderr)
     predictor = PosePredictor.load(args.model)
     pose = predictor.stream(upper, lower, args.mc_samples or STREAM_MC_SAMPLES, convention=args.app_version)
-    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace()))
     voice = None
     if args.no_audio:
         print("no microphone (--no-audio): voice commands are off; the robot works on its own", file=sys.stderr)
@@ -112,24 +109,18 @@ def _live(args: argparse.Namespace) -> int:
         if not voice.wait_ready():
             raise UserError("the voice recogniser did not start; run with --no-audio to go on without commands")
     views = _views(args, scene)
-    session = LiveSession(pose, placement, task, voice, tuple(views), control_hz=1.0 / scene.dt)
+    session = intervention_session(scene, pose, placement, voice, tuple(views))
     metadata = {"upper_arm_m": upper, "lower_arm_m": lower, "handedness": "left", "app_version": args.app_version,
                 "placement": placement.to_dict(), "live": {"task": "intervention", "seed": args.seed}}
     recorder = Recorder(args.out, metadata, host=args.host, port=args.port,
                         audio_port=None if args.no_audio else args.audio_port, listener=session)
     session.attach(recorder)
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     host, port = recorder.imu_address
     print(f"live: listening on {host}:{port}" + (f", microphone on {recorder.audio_address[1]}" if recorder.audio_address else "")
           + f"; recording to {args.out}; Ctrl-C to stop", file=sys.stderr, flush=True)
-    printer = StatusPrinter()
     try:
-        status = recorder.run(args.duration, stop, lambda s: printer(s) if s.accepted else None)
+        status = run_until_stopped(recorder, args.duration, StatusPrinter())
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        printer.finish()
         session.finish()
         for view in views:
             view.close()

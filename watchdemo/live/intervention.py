@@ -24,8 +24,9 @@ import dataclasses
 import tempfile
 import threading
 import time
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -63,6 +64,14 @@ def gate_workspace() -> tuple[np.ndarray, np.ndarray]:
     return low - GATE_MARGIN_M, high + GATE_MARGIN_M
 
 
+def intervention_session(scene: InterventionScene, pose: Any, placement: Placement | None = None,
+                         voice: Any | None = None, views: tuple[Any, ...] = ()) -> LiveSession:
+    """The live pipeline over the intervention task: the scene, its worker, the follow gate, the protocol."""
+    placement = placement or placement_for(scene)
+    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace()))
+    return LiveSession(pose, placement, task, voice, views, control_hz=1.0 / scene.dt)
+
+
 @dataclasses.dataclass
 class RunResult:
     """One run's outcome (see the module docstring)."""
@@ -97,21 +106,19 @@ def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, s
 
     rng = np.random.default_rng(seed)
     voice = voice or VOICES[int(rng.integers(len(VOICES)))]
-    scene = InterventionScene(seed=seed)
-    placement = placement_for(scene)
-    gate = FollowGate(placement, gate_workspace())
-    task = InterventionTask(scene, ScriptedWorker(), gate)
     listener = VoiceListener()
     listener.wait_ready()
     with tempfile.TemporaryDirectory() as scratch:
         path = (out or Path(scratch)) / f"intervention-seed{seed}.mcap"
         path.parent.mkdir(parents=True, exist_ok=True)
+        scene = InterventionScene(seed=seed)
+        placement = placement_for(scene)
         person = VirtualIntervener(seed, placement, lambda: None, scene.square_centre, scene.geometry.table_height,
                                    ("127.0.0.1", 0), ("127.0.0.1", 0), voice=voice, snr_db=snr_db,
                                    noise_kind=noise_kind)
         subject = person.subject
         pose = predictor.stream(subject.upper_arm_m, subject.lower_arm_m, mc_samples)
-        session = LiveSession(pose, placement, task, listener, views, control_hz=1.0 / scene.dt)
+        session = intervention_session(scene, pose, placement, listener, views)
         metadata = {"upper_arm_m": subject.upper_arm_m, "lower_arm_m": subject.lower_arm_m, "handedness": "left",
                     "app_version": "current", "placement": placement.to_dict(),
                     "live": {"task": "intervention", "virtual_person_seed": seed, "voice": voice, "snr_db": snr_db}}

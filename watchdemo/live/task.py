@@ -30,7 +30,6 @@ import numpy as np
 
 from watchdemo.live.follow import FollowGate
 
-
 #: The tool's top speed while the worker drives it, m/s: about what collaborative robots keep to
 #: near people (ISO/TS 15066's transient-contact figures are of that order), and slow enough that a
 #: person who sees the robot grasp a cube can say "stop" before it has let go (the command takes

@@ -22,14 +22,18 @@ import datetime
 import socket
 import threading
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from watchdemo.core.placement import Placement
 from watchdemo.live.session import RobotView, clock_key
 from watchdemo.record.protocol import CAL_QUAT, CLOCK, IMU_INDEX
-from watchdemo.sim.sensors import apply_level_calibration, simulate_watch, watch_clock_fields
+from watchdemo.sim.sensors import (
+    apply_level_calibration,
+    simulate_watch,
+    watch_clock_fields,
+)
 from watchdemo.sim.speech import Utterance, speech_track, synthesize
 from watchdemo.sim.virtual_human import (
     MOTION_RATE_HZ,

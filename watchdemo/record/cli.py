@@ -97,10 +97,7 @@ def _record(args: argparse.Namespace) -> int:
     from watchdemo.record.recorder import Recorder, StatusPrinter
 
     out: Path = args.out
-    if out.exists() and not args.overwrite:
-        raise UserError(f"{out} exists; choose another --out or pass --overwrite")
-    if not out.parent.is_dir():
-        raise UserError(f"cannot write {out}: directory {out.parent} does not exist")
+    check_out(out, args.overwrite)
     audio_port = args.audio_port if args.audio_port is not None else (AUDIO_PORT if args.audio else None)
     metadata = {
         "subject": args.subject,
@@ -111,22 +108,34 @@ def _record(args: argparse.Namespace) -> int:
         "placement": placement_from_args(args).to_dict(),
     }
     recorder = Recorder(out, metadata, host=args.host, port=args.port, audio_port=audio_port, allow=args.allow)
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     host, port = recorder.imu_address
     audio = f", audio on port {recorder.audio_address[1]}" if recorder.audio_address else ""
     senders = "from " + ", ".join(map(str, args.allow)) if args.allow else "pairing with the first sender"
     print(f"recording to {out}: listening on {host}:{port}{audio}, {senders}; Ctrl-C to stop", file=sys.stderr, flush=True)
-    printer = None if args.quiet else StatusPrinter()
+    status = run_until_stopped(recorder, args.duration, None if args.quiet else StatusPrinter())
+    print(f"wrote {out}: {status.line().strip()}", file=sys.stderr)
+    return 0
+
+
+def check_out(out: Path, overwrite: bool) -> None:
+    """Refuse, in one line, a session file that exists (unless ``overwrite``) or cannot be made."""
+    if out.exists() and not overwrite:
+        raise UserError(f"{out} exists; choose another --out or pass --overwrite")
+    if not out.parent.is_dir():
+        raise UserError(f"cannot write {out}: directory {out.parent} does not exist")
+
+
+def run_until_stopped(recorder, duration_s: float | None, printer=None):
+    """Run ``recorder`` until ``duration_s``, Ctrl-C or SIGTERM (both end it cleanly); its final status."""
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        status = recorder.run(args.duration, stop, printer)
+        return recorder.run(duration_s, stop, printer)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         if printer is not None:
             printer.finish()
-    print(f"wrote {out}: {status.line().strip()}", file=sys.stderr)
-    return 0
 
 
 # ----------------------------------------------------------------------------------------- inspect
