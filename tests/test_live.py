@@ -200,3 +200,16 @@ def test_a_virtual_person_intervenes_over_udp():
     assert result.success and result.distance_cm < 5.0 and result.contacts == 0
     assert np.percentile(result.latency_ms, 99) < 60 and len(result.latency_ms) > 1000
     assert np.mean(result.tracking_error_cm) < 15
+
+
+def test_garbled_or_missing_audio_never_gives_a_command():
+    from watchdemo.live.voice_stream import SlidingRecognizer
+
+    rng = np.random.default_rng(0)
+    listener, heard = SlidingRecognizer(), []
+    garbled = rng.integers(-32768, 32767, 44_000 * 8, dtype=np.int16)  # random bytes, as PCM
+    bursts = np.where((np.arange(len(garbled)) // 22_000) % 2 == 0, garbled, 0).astype(np.int16)  # and dropouts
+    for start in range(0, len(bursts), 1024):
+        heard += listener.push(int(start / 44_000 * 1e9), bursts[start : start + 1024])
+    heard += listener.flush()
+    assert heard == []
