@@ -70,9 +70,10 @@ def add_placement_options(parser: argparse.ArgumentParser, unless: str | None = 
     ``unless``: where the command places the person when no option is given (then
     :func:`placement_from_args` returns None); default :data:`DEFAULT_PLACEMENT`.
     """
-    group = parser.add_argument_group("placement in the robot's world (metres, env world frame)")
+    title = "placement in the robot's world (metres, env world frame)"
+    group = parser.add_argument_group(title, None if unless is None else f"without these: {unless}")
     default = DEFAULT_PLACEMENT
-    said = "(default: %(default)s)" if unless is None else f"(default: {unless})"
+    said = "(default: %(default)s)" if unless is None else "(default: see above)"
 
     def value(given):  # with ``unless``, nothing given stays None
         return given if unless is None else None
