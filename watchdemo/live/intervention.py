@@ -23,7 +23,6 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 import threading
-import time
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -125,8 +124,7 @@ def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, s
         recorder = Recorder(path, metadata, host="127.0.0.1", port=0, audio_port=0, listener=session,
                             flush_interval_s=0.5)
         session.attach(recorder)
-        person.look = session.robot_view
-        person.player.imu_to, person.player.audio_to = recorder.imu_address, recorder.audio_address
+        person.connect(session.robot_view, recorder.imu_address, recorder.audio_address)
         finished = threading.Event()
         thread = threading.Thread(target=lambda: (person.run(finished), finished.set()), daemon=True)
         thread.start()
@@ -134,10 +132,7 @@ def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, s
         finished.set()
         thread.join(timeout=10)
         session.finish()
-        settle_until = time.monotonic() + 1.0
-        while time.monotonic() < settle_until:  # let a dropped cube come to rest
-            session._control_step(time.time_ns())
-            time.sleep(scene.dt)
+        session.run_robot(1.0)  # let a dropped cube come to rest
         return _measure(seed, voice, scene, session, person)
 
 

@@ -157,6 +157,13 @@ class LiveSession:
             for heard in self.voice.close():
                 self._command(heard)
 
+    def run_robot(self, seconds: float) -> None:
+        """Step the robot on its own, in real time, for ``seconds`` (the stream is over)."""
+        until = time.monotonic() + seconds
+        while time.monotonic() < until:
+            self._control_step(time.time_ns())
+            time.sleep(self.control_s)
+
     # -- inside --------------------------------------------------------------------------------------
 
     def _command(self, heard: Any) -> None:

@@ -36,7 +36,6 @@ from watchdemo.sim.sensors import (
 )
 from watchdemo.sim.speech import Utterance, speech_track, synthesize
 from watchdemo.sim.virtual_human import (
-    MOTION_RATE_HZ,
     RELAXED,
     MotionBuilder,
     Phase,
@@ -200,6 +199,11 @@ class VirtualIntervener:
     @property
     def report(self) -> PersonReport:
         return self.player.report
+
+    def connect(self, look: Callable[[], RobotView | None], imu_to: tuple[str, int], audio_to: tuple[str, int] | None) -> None:
+        """Watch the robot through ``look`` and stream to these addresses (known once the recorder listens)."""
+        self.look = look
+        self.player.imu_to, self.player.audio_to = imu_to, audio_to
 
     def run(self, stop: threading.Event | None = None) -> PersonReport:
         """Do the whole intervention; return what was done (``failure`` says where it went wrong)."""
@@ -377,5 +381,3 @@ class VirtualIntervener:
         norm = float(np.linalg.norm(point))
         return point * (limit / norm) if norm > limit else point
 
-
-__all__ = ["MOTION_RATE_HZ", "PersonReport", "Segment", "VirtualIntervener"]
