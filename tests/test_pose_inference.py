@@ -9,7 +9,7 @@ import torch
 from watchdemo.core.errors import UserError
 from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.evaluation import dataset_errors
-from watchdemo.pose.inference import PosePredictor, multimodal
+from watchdemo.pose.inference import PosePredictor, mode_split, multimodal
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 from watchdemo.sim.sensors import apply_level_calibration, simulate_watch
 from watchdemo.sim.virtual_human import (
@@ -81,6 +81,10 @@ def test_multimodality_flag_finds_two_separate_clusters():
     close = np.concatenate([rng.normal(0, 0.02, (1, 75, 3)), rng.normal([0.03, 0, 0], 0.02, (1, 75, 3))], axis=1)
     outlier = np.concatenate([rng.normal(0, 0.02, (1, 148, 3)), np.full((1, 2, 3), 0.5)], axis=1)
     np.testing.assert_array_equal(multimodal(np.concatenate([one, two, close, outlier])), [False, True, False, False])
+    shuffled = two[:, rng.permutation(150)]
+    low, separated = mode_split(shuffled)
+    assert separated[0] and 70 <= low[0].sum() <= 80
+    assert np.ptp(shuffled[0, low[0], 0]) < 0.15 and np.ptp(shuffled[0, ~low[0], 0]) < 0.15  # each side is one cluster
 
 
 def _held_pose_fields(joints_deg, seed: int):

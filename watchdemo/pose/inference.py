@@ -263,18 +263,29 @@ _REL_PRESSURE = WATCH_FEATURES.index("rel_pressure")
 def multimodal(samples: np.ndarray) -> np.ndarray:
     """Whether point samples ``(B, S, 3)`` form two or more well-separated clusters, ``(B,)`` bool.
 
+    See :func:`mode_split`, which also says which samples lie in which cluster.
+    """
+    return mode_split(samples)[1]
+
+
+def mode_split(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The best two-way split of point samples ``(B, S, 3)``: ``(low (B, S) bool, separated (B,) bool)``.
+
     The samples are projected on their principal axis and split in two where the split explains
-    the most variance (exact 2-means in 1-D). The split counts when the two groups' centres are at
-    least :data:`MULTIMODAL_MIN_SEPARATION_M` apart, separated by Ashman's D of at least
-    :data:`MULTIMODAL_MIN_ASHMAN_D`, and the smaller group holds :data:`MULTIMODAL_MIN_SHARE`.
+    the most variance (exact 2-means in 1-D); ``low`` marks the samples on one side. The split
+    separates modes when the two groups' centres are at least :data:`MULTIMODAL_MIN_SEPARATION_M`
+    apart, separated by Ashman's D of at least :data:`MULTIMODAL_MIN_ASHMAN_D`, and the smaller
+    group holds :data:`MULTIMODAL_MIN_SHARE`.
     """
     samples = np.asarray(samples, dtype=np.float64)
     batch, count, _ = samples.shape
     if count < 4:
-        return np.zeros(batch, dtype=bool)
+        return np.ones((batch, count), dtype=bool), np.zeros(batch, dtype=bool)
     centred = samples - samples.mean(axis=1, keepdims=True)
     _, vectors = np.linalg.eigh(np.einsum("bsi,bsj->bij", centred, centred))
-    projected = np.sort(np.einsum("bsi,bi->bs", centred, vectors[:, :, -1]), axis=1)
+    along = np.einsum("bsi,bi->bs", centred, vectors[:, :, -1])
+    order = np.argsort(along, axis=1)
+    projected = np.take_along_axis(along, order, axis=1)
     sizes = np.arange(1, count)
     prefix = np.cumsum(projected, axis=1)[:, :-1]
     left_mean = prefix / sizes
@@ -288,7 +299,10 @@ def multimodal(samples: np.ndarray) -> np.ndarray:
     right_var = _masked_var(projected, ~left)
     ashman = np.sqrt(2.0) * gap / np.sqrt(left_var + right_var + 1e-12)
     share = np.minimum(split + 1, count - split - 1) / count
-    return (gap >= MULTIMODAL_MIN_SEPARATION_M) & (ashman >= MULTIMODAL_MIN_ASHMAN_D) & (share >= MULTIMODAL_MIN_SHARE)
+    separated = (gap >= MULTIMODAL_MIN_SEPARATION_M) & (ashman >= MULTIMODAL_MIN_ASHMAN_D) & (share >= MULTIMODAL_MIN_SHARE)
+    low = np.zeros((batch, count), dtype=bool)
+    np.put_along_axis(low, order, left, axis=1)
+    return low, separated
 
 
 def _masked_var(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
