@@ -235,3 +235,20 @@ def test_rgb_array_rendering_shows_the_scene():
     env.close()
     assert image.shape == (120, 160, 3) and image.dtype == np.uint8
     assert image.std() > 10  # not a blank frame
+
+
+def test_training_can_meet_the_perturbed_setting_in_a_share_of_its_episodes():
+    from watchdemo.envs.shelf_env import PERTURB_ACTION_NOISE, make_env
+
+    env = make_env(goals="uniform:20", perturb_share=0.5)
+    inner = env.unwrapped
+    env.reset(seed=3)
+    seen = []
+    for _ in range(200):
+        env.reset()
+        seen.append(inner.action_noise)
+    assert set(seen) == {0.0, PERTURB_ACTION_NOISE} and 0.35 < np.mean(np.array(seen) > 0) < 0.65
+    again = make_env(goals="uniform:20", perturb_share=0.5)
+    again.reset(seed=3)
+    assert [again.reset() is not None and again.unwrapped.action_noise for _ in range(200)] == seen  # seeded
+    assert make_env(goals="uniform:20").unwrapped.action_noise == 0.0

@@ -337,11 +337,36 @@ class ShelfPlaceEnv(gym.Env):
         }
 
 
+class SometimesPerturbed(gym.Wrapper):
+    """At each reset, the perturbed setting (as :func:`make_env`'s ``perturb``) with probability ``share``.
+
+    For training: a policy that has met action noise and moved starts learns to recover from them,
+    while most of its episodes stay clean. The draw uses the env's own seeded generator.
+    """
+
+    def __init__(self, env: gym.Env, share: float):
+        super().__init__(env)
+        if not 0.0 <= share <= 1.0:
+            raise ValueError(f"share must be in [0, 1], not {share}")
+        self.share = share
+
+    def reset(self, **kwargs: Any):
+        inner = self.env.unwrapped
+        if kwargs.get("seed") is not None:
+            inner.np_random, _ = gym.utils.seeding.np_random(kwargs["seed"])  # seed the draw as reset would
+            kwargs = {**kwargs, "seed": None}
+        perturbed = bool(inner.np_random.random() < self.share)
+        inner.action_noise = PERTURB_ACTION_NOISE if perturbed else 0.0
+        inner.start_jitter = PERTURB_START_JITTER if perturbed else 0.0
+        return self.env.reset(**kwargs)
+
+
 def make_env(
     goals: str = "uniform:50",
     seed: int | None = 0,
     flatten: bool = True,
     perturb: bool = False,
+    perturb_share: float = 0.0,
     **kwargs: Any,
 ) -> gym.Env:
     """Build the shelf-placement env as the learners use it.
@@ -353,11 +378,14 @@ def make_env(
             observation) for learners.
         perturb: the perturbed setting: action noise :data:`PERTURB_ACTION_NOISE` and start
             jitter :data:`PERTURB_START_JITTER`.
+        perturb_share: instead, that setting in this share of the episodes (:class:`SometimesPerturbed`).
         kwargs: further :class:`ShelfPlaceEnv` arguments (``reward_type``, ``render_mode``, ...).
     """
     if perturb:
         kwargs = {"action_noise": PERTURB_ACTION_NOISE, "start_jitter": PERTURB_START_JITTER, **kwargs}
     env = gym.make("watchdemo/ShelfPlace-v0", goals=goals, goal_seed=seed, **kwargs)
+    if perturb_share > 0:
+        env = SometimesPerturbed(env, perturb_share)
     if flatten:
         env = gym.wrappers.FlattenObservation(env)
     return env

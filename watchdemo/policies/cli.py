@@ -19,8 +19,19 @@ from watchdemo.core.errors import UserError
 _CONFIG_OPTIONS = (
     "algo", "timesteps", "seed", "task_weight", "task_axes", "task_clearance", "collision_penalty", "success_bonus",
     "warm_start_epochs", "relabel", "normalize",
-    "bc_epochs", "promp_weights", "n_envs", "vec_env", "train_goals", "checkpoint_every",
+    "bc_epochs", "promp_weights", "n_envs", "vec_env", "train_goals", "train_perturb", "checkpoint_every",
 )
+
+
+def _share(text: str) -> float:
+    """argparse type: a share in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a share between 0 and 1")
+    return value
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -82,6 +93,9 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
                       "process each (SubprocVecEnv); same results either way. Default dummy: on a 2-core machine one "
                       "process steps 2 envs faster than two, and GAIL trains faster (experiments/bench_vec_env.py)")
     more.add_argument("--train-goals", help="goal set the training envs draw from (default uniform:1000)")
+    more.add_argument("--train-perturb", type=_share, metavar="SHARE",
+                      help="share of training episodes run perturbed (action noise, moved starts), so the policy "
+                      "learns to recover (default 0)")
     more.add_argument("--checkpoint-every", type=positive_int, metavar="STEPS",
                       help="env steps between checkpoints, taken between rounds: what a kill can lose and "
                       "--resume continues from (default 50000)")

@@ -51,6 +51,8 @@ class TrainConfig:
         vec_env: ``dummy`` (all envs in this process) or ``subproc`` (one process each).
         train_goals: goal set the training envs draw from (never the eval goals' draw).
         train_goal_seed: seed of that draw.
+        train_perturb: share of the training episodes run in the perturbed setting (action noise
+            and moved starts, as ``eval --perturb`` has them), so the policy learns to recover.
         n_steps: PPO rollout steps per env per update (a multiple of the 40-step horizon).
         batch_size: PPO minibatch size.
         n_epochs: PPO epochs per update.
@@ -81,6 +83,7 @@ class TrainConfig:
     vec_env: str = "dummy"
     train_goals: str = "uniform:1000"
     train_goal_seed: int = 1000
+    train_perturb: float = 0.0
     n_steps: int = 120
     batch_size: int = 240
     n_epochs: int = 5
@@ -97,6 +100,8 @@ class TrainConfig:
         from watchdemo.policies.augment import RELABEL_MODES
 
         goal_set(self.train_goals, seed=self.train_goal_seed)  # a bad set name is a UserError
+        if not 0.0 <= self.train_perturb <= 1.0:
+            raise UserError(f"train_perturb must be a share between 0 and 1, not {self.train_perturb}")
 
         if self.algo not in ALGOS:
             raise UserError(f"unknown algo {self.algo!r}: use one of {', '.join(ALGOS)}")

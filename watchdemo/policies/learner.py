@@ -123,7 +123,8 @@ def make_venv(config: TrainConfig) -> VecEnv:
         n_envs=config.n_envs,
         seed=config.seed,
         vec_env_cls=SubprocVecEnv if config.vec_env == "subproc" else DummyVecEnv,
-        env_kwargs={"goals": config.train_goals, "seed": config.train_goal_seed, "flatten": True},
+        env_kwargs={"goals": config.train_goals, "seed": config.train_goal_seed, "flatten": True,
+                    "perturb_share": config.train_perturb},
     )
 
 
