@@ -25,7 +25,9 @@ from watchdemo.sweep.table import aggregate
 from watchdemo.sweep.task import run_task, without_timing
 
 # BC trains long enough (200 epochs, some seconds) that the scripted task surely finishes first.
-TINY = ["n_envs=2", "n_steps=40", "batch_size=40", "bc_epochs=200"]
+#: BC's epochs keep it training well after the scripted task has finished, even on a busy machine
+#: (with 200, a loaded CI run once saw both finish before the stop arrived).
+TINY = ["n_envs=2", "n_steps=40", "batch_size=40", "bc_epochs=1000"]
 SWEEP = [sys.executable, "-m", "watchdemo.cli", "sweep", "--goals", "between", "--perturb", "no", "--json"]
 TWO_TASKS = [*SWEEP, "--demos", "scripted", "--algos", "scripted", "bc", "--set", *TINY]
 
