@@ -52,7 +52,10 @@ class TrainConfig:
         train_goals: goal set the training envs draw from (never the eval goals' draw).
         train_goal_seed: seed of that draw.
         train_perturb: share of the training episodes run in the perturbed setting (action noise
-            and moved starts, as ``eval --perturb`` has them), so the policy learns to recover.
+            and moved starts, as ``eval --perturb`` has them), so the policy may learn to recover.
+            Off by default because, measured, it does not: with 0.5, GAIL on the quickstart's demos
+            (seeds 0-2, fresh goal draws 101/202/303) placed 94.7% clean and 83.5% perturbed,
+            against 97.7% and 90.3% without (``experiments/results/fresh_goals_train_perturb.json``).
         n_steps: PPO rollout steps per env per update (a multiple of the 40-step horizon).
         batch_size: PPO minibatch size.
         n_epochs: PPO epochs per update.
