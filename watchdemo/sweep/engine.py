@@ -81,6 +81,20 @@ def connect(address: str | None, log: TextIO) -> Iterator[None]:
         ray.shutdown()
 
 
+def run_task_in_worker(task: Task, demos: Any) -> dict[str, Any]:
+    """:func:`run_task` in a Ray worker, deaf to Ctrl-C.
+
+    A terminal's Ctrl-C goes to the whole process group, Ray's local workers included: a worker it
+    killed came back as a failed task, and the sweep went on and ended "normally" with that task
+    failed (seen in CI). The driver alone handles the interrupt: it cancels the tasks under way
+    and keeps what finished.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return run_task(task, demos)
+
+
 def largest_node_cpus() -> float:
     """The CPUs of the biggest live node of the connected Ray cluster."""
     import ray
@@ -164,7 +178,7 @@ def run_sweep(
             if largest_node_cpus() < cpus_per_task:
                 raise UserError(f"--cpus-per-task {cpus_per_task}: no Ray node has that many CPUs "
                                 f"(the largest has {largest_node_cpus():g})")
-            remote = ray.remote(num_cpus=cpus_per_task)(run_task)
+            remote = ray.remote(num_cpus=cpus_per_task)(run_task_in_worker)
             shared = {source: ray.put(demos[source]) for source in {t.demos for t in todo} if source is not None}
             pending = {remote.remote(task, shared.get(task.demos)): task for task in todo}
             print(f"{len(todo)} tasks to run, {skipped} finished before, {cpus_per_task} CPU each; results in {out}",
