@@ -49,8 +49,10 @@ def one_after_another() -> dict[str, dict]:
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "sigkill"])
 def test_a_sweep_stopped_after_its_first_task_resumes_to_the_same_table(tmp_path, one_after_another, stop):
     out = tmp_path / "sweep"
+    # As from a terminal: a test run in the background (nohup, CI) would pass on SIGINT ignored.
     process = subprocess.Popen([*TWO_TASKS, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, start_new_session=True)
+                               text=True, start_new_session=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 300
         while not list((out / store.TASKS).glob("*.json")) and process.poll() is None and time.monotonic() < deadline:

@@ -84,10 +84,9 @@ def connect(address: str | None, log: TextIO) -> Iterator[None]:
 def run_task_in_worker(task: Task, demos: Any) -> dict[str, Any]:
     """:func:`run_task` in a Ray worker, deaf to Ctrl-C.
 
-    A terminal's Ctrl-C goes to the whole process group, Ray's local workers included: a worker it
-    killed came back as a failed task, and the sweep went on and ended "normally" with that task
-    failed (seen in CI). The driver alone handles the interrupt: it cancels the tasks under way
-    and keeps what finished.
+    A terminal's Ctrl-C goes to the whole process group, and Ray's local workers may be in it: a
+    worker it killed would come back as a failed task beside the interrupt. The driver alone
+    handles the interrupt: it cancels the tasks under way and keeps what finished.
     """
     import signal
 
