@@ -28,12 +28,11 @@ import mujoco
 import numpy as np
 
 from watchdemo.envs.ik import DampedLeastSquaresIK
+from watchdemo.envs.shelf_env import ARM_JOINTS, FINGER_JOINTS, FINGER_OPEN, HOME_QPOS
 
 MODEL_PATH = Path(__file__).with_name("assets") / "intervention.xml"
-ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
-FINGER_JOINTS = ("finger_left", "finger_right")
-#: Joint positions the home-pose IK begins from (the shelf env's home: elbow up).
-IK_SEED_QPOS = np.array([-2.47, -1.43, 2.45, -1.02, 2.25, -1.57])
+#: The home-pose IK begins from the shelf env's home (elbow up): the same arm, so the same facts.
+IK_SEED_QPOS = HOME_QPOS
 #: The gripper's fixed orientation for top-down picking: tool axis (z) along world -z, fingers
 #: closing along world y.
 TOOL_ROTATION = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
@@ -62,7 +61,6 @@ BRAKING_SHARE = 0.8
 #: reach; and how far apart (centre to centre) they start.
 WORK_AREA = (np.array([0.36, -0.10]), np.array([0.56, 0.20]))
 CUBE_SPACING = 0.07
-FINGER_OPEN = 0.015
 FINGER_CLOSED = 0.0
 IK_ITERATIONS = 3
 
