@@ -24,10 +24,8 @@ from watchdemo.sweep.grid import build_grid, evaluation_settings, parse_override
 from watchdemo.sweep.table import aggregate
 from watchdemo.sweep.task import run_task, without_timing
 
-# BC trains long enough (200 epochs, some seconds) that the scripted task surely finishes first.
-#: BC's epochs keep it training well after the scripted task has finished, even on a busy machine
-#: (with 200, a loaded CI run once saw both finish before the stop arrived).
-TINY = ["n_envs=2", "n_steps=40", "batch_size=40", "bc_epochs=1000"]
+#: BC's epochs (some seconds of training) keep it running well after the scripted task has finished.
+TINY = ["n_envs=2", "n_steps=40", "batch_size=40", "bc_epochs=300"]
 SWEEP = [sys.executable, "-m", "watchdemo.cli", "sweep", "--goals", "between", "--perturb", "no", "--json"]
 TWO_TASKS = [*SWEEP, "--demos", "scripted", "--algos", "scripted", "bc", "--set", *TINY]
 
