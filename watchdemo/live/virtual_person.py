@@ -107,7 +107,8 @@ class PersonReport:
     wrist_body: dict[bytes, np.ndarray] = dataclasses.field(default_factory=dict)  #: clock key -> true wrist
     wrist_ns: list[np.ndarray] = dataclasses.field(default_factory=list)
     wrist_world: list[np.ndarray] = dataclasses.field(default_factory=list)
-    steps: list[str] = dataclasses.field(default_factory=list)
+    steps: list[str] = dataclasses.field(default_factory=list)  #: "12.3 s: what they did", from the run's start
+    started_ns: int = dataclasses.field(default_factory=time.time_ns)
     failure: str | None = None
     square_time_ns: int | None = None  #: when the person was content and asked for the drop
 
@@ -228,7 +229,7 @@ class VirtualIntervener:
                 return
             if self.look().held is not None:
                 break
-            self.report.steps.append("the robot had let go of its cube")
+            self._note("the robot had let go of its cube")
             if attempt == MAX_TRIES - 1 or not self._command("go back", lambda v: v.mode == "work", stop):
                 return self._fail("never stopped the robot while it carried a cube")
         # 2. Raise the arm, and have the robot come to it.
@@ -241,7 +242,7 @@ class VirtualIntervener:
             view = self.look()
             seen = view.cubes[view.held] if view.held is not None else view.tool
             error = self.aim - (seen + self.rng.normal(0.0, PERCEPTION_M, 3))
-            self.report.steps.append(f"sees the cube {100 * np.hypot(*error[:2]):.1f} cm off the square, "
+            self._note(f"sees the cube {100 * np.hypot(*error[:2]):.1f} cm off the square, "
                                      f"{100 * error[2]:+.1f} cm in height")
             if move and np.hypot(*error[:2]) < CONTENT_M + SETTLE_FOR_M_PER_CORRECTION * (move - 1) and abs(error[2]) < 0.02:
                 break
@@ -255,7 +256,7 @@ class VirtualIntervener:
             return
         if not self._command("go back", lambda v: v.mode == "work", stop, move_to=RELAXED, joints=True):
             return
-        self.report.steps.append("done")
+        self._note("done")
 
     def _command(self, phrase: str, acted: Callable[[RobotView], bool], stop: threading.Event,
                  move_to: np.ndarray | None = None, joints: bool = False) -> bool:
@@ -263,7 +264,7 @@ class VirtualIntervener:
         for attempt in range(MAX_TRIES):
             segment = self._segment(move_to if attempt == 0 else None, joints, phrase)
             started = self.player.play(segment)
-            self.report.steps.append(f"said {phrase!r}" + (" again" if attempt else ""))
+            self._note(f"said {phrase!r}" + (" again" if attempt else ""))
             self._wait_done(started, segment.busy_s)
             if self._wait(acted, PATIENCE_S, stop):
                 return True
@@ -298,6 +299,9 @@ class VirtualIntervener:
         left = started_ns * 1e-9 + busy_s - time.time()
         if left > 0:
             time.sleep(left)
+
+    def _note(self, step: str) -> None:
+        self.report.steps.append(f"{(time.time_ns() - self.report.started_ns) * 1e-9:.1f} s: {step}")
 
     def _fail(self, why: str) -> None:
         self.report.failure = self.report.failure or why
