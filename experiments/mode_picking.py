@@ -40,7 +40,7 @@ def main() -> None:
         rows += len(truth)
         for i in np.flatnonzero(result.multimodal):
             mean = result.wrist_mean[i]
-            raw = mean + (result.wrist_samples[i] - mean) / predictor.spread_scale
+            raw = mean + (result.wrist_samples[i] - mean) / result.spread_factor[i]
             low = mode_split(raw[None])[0][0]
             groups = [raw[low], raw[~low]]
             centres = [g.mean(axis=0) for g in groups]

@@ -63,7 +63,7 @@ def test_mc_samples_are_returned_and_summarised(predictor):
     assert np.all(result.wrist_std > 0)
     # The shipped model's spread is calibrated (widened about the mean); without it, the elbows
     # lie on the sphere of the upper arm's length about the shoulder (6-D rotation target).
-    assert predictor.spread_scale > 1.0
+    assert result.spread_factor.shape == (n,) and np.all(result.spread_factor > 1.0)
     raw = PosePredictor(predictor.model, {"spread_scale": 1.0})
     draws = raw.predict_session(session.fields, 0.3, 0.25, mc_samples=40, return_samples=True)
     np.testing.assert_allclose(np.linalg.norm(draws.elbow_samples, axis=-1), 0.3, atol=1e-4)

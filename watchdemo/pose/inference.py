@@ -27,6 +27,7 @@ from watchdemo.core.errors import UserError, one_line
 from watchdemo.pose.calibration import Calibration, calibrate, calibration_from_fields
 from watchdemo.pose.features import WATCH_FEATURES, session_features, window_indices
 from watchdemo.pose.models import PoseModel
+from watchdemo.pose.spread import SpreadModel
 from watchdemo.pose.targets import decode_positions
 from watchdemo.record.protocol import IMU_INDEX
 
@@ -55,6 +56,8 @@ class PoseResult:
         wrist_std, elbow_std: ``(N, 3)`` per-axis standard deviation of the samples.
         multimodal: ``(N,)`` bool, wrist samples in two or more well-separated clusters.
         wrist_samples, elbow_samples: ``(N, S, 3)`` the samples, when asked for, else None.
+        spread_factor: ``(N,)`` the factor the raw MC samples were widened by about their mean
+            (:mod:`watchdemo.pose.spread`), or None where nothing was widened.
     """
 
     wrist_mean: np.ndarray
@@ -64,6 +67,7 @@ class PoseResult:
     multimodal: np.ndarray
     wrist_samples: np.ndarray | None = None
     elbow_samples: np.ndarray | None = None
+    spread_factor: np.ndarray | None = None
 
     @property
     def samples(self) -> dict[str, np.ndarray] | None:
@@ -89,9 +93,9 @@ class PosePredictor:
     def __init__(self, model: PoseModel, metadata: dict | None = None):
         self.model = model.eval()
         self.metadata = dict(metadata or {})
-        #: Factor on the MC samples' spread, fitted on validation subjects so that the 90% region
-        #: holds the truth 90% of the time (``experiments/calibrate_spread.py``); 1 if never fitted.
-        self.spread_scale = float(self.metadata.get("spread_scale", 1.0))
+        #: How the MC samples are widened, fitted on validation subjects so that the 90% region holds
+        #: the truth 90% of the time (``experiments/calibrate_spread.py``); none if never fitted.
+        self.spread = SpreadModel.from_metadata(self.metadata)
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> PosePredictor:
@@ -171,7 +175,9 @@ class PosePredictor:
             ends = rows[first : first + chunk]
             values = self.model.sample_head(trunk[first : first + chunk], mc_samples, masks)
             parts.append(
-                _summarise(self.model.config.target, values, upper[ends], lower[ends], return_samples, self.spread_scale)
+                _summarise(
+                    self.model.config.target, values, upper[ends], lower[ends], features[ends], self.spread, return_samples
+                )
             )
         return _concatenate(parts)
 
@@ -253,7 +259,7 @@ class StreamingPredictor:
             trunk = model.trunk(torch.from_numpy(np.stack(self._rows))[None])
         values = model.sample_head(trunk, self.mc_samples)
         upper, lower = self._lengths
-        return _summarise(model.config.target, values, upper, lower, return_samples, self.predictor.spread_scale)
+        return _summarise(model.config.target, values, upper, lower, row[None], self.predictor.spread, return_samples)
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")
@@ -312,27 +318,27 @@ def _masked_var(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def _summarise(
-    target: str, values: torch.Tensor, upper_len, lower_len, return_samples: bool, spread_scale: float = 1.0
+    target: str, values: torch.Tensor, upper_len, lower_len, inputs: np.ndarray, spread: SpreadModel, return_samples: bool
 ) -> PoseResult:
-    """Positions, spread and multimodality of target samples ``(S, B, size)``.
+    """Positions, spread and multimodality of target samples ``(S, B, size)`` at feature rows ``inputs``.
 
-    The samples are widened about their mean by ``spread_scale`` (the calibrated spread), so the
-    returned samples and standard deviations agree; multimodality is judged on the draws themselves.
+    The samples are widened about their mean by ``spread``'s per-estimate factor (the calibrated
+    spread), so the returned samples and standard deviations agree; multimodality is judged on the
+    draws themselves.
     """
     elbow, wrist = decode_positions(target, values.numpy(), upper_len[None], lower_len[None])
     elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
-    modes = multimodal(wrist)
     wrist_mean, elbow_mean = wrist.mean(axis=1), elbow.mean(axis=1)
-    wrist = wrist_mean[:, None] + spread_scale * (wrist - wrist_mean[:, None])
-    elbow = elbow_mean[:, None] + spread_scale * (elbow - elbow_mean[:, None])
-    return PoseResult(
-        wrist_mean=wrist_mean,
-        elbow_mean=elbow_mean,
-        wrist_std=wrist.std(axis=1),
-        elbow_std=elbow.std(axis=1),
-        multimodal=modes,
-        wrist_samples=wrist.astype(np.float32) if return_samples else None,
-        elbow_samples=elbow.astype(np.float32) if return_samples else None,
+    raw = PoseResult(wrist_mean, elbow_mean, wrist.std(axis=1), elbow.std(axis=1), multimodal(wrist))
+    factor = spread.factor(inputs, upper_len, lower_len, raw)
+    widen = lambda draws, mean: (mean[:, None] + factor[:, None, None] * (draws - mean[:, None])).astype(np.float32)  # noqa: E731
+    return dataclasses.replace(
+        raw,
+        wrist_std=factor[:, None] * raw.wrist_std,
+        elbow_std=factor[:, None] * raw.elbow_std,
+        wrist_samples=widen(wrist, wrist_mean) if return_samples else None,
+        elbow_samples=widen(elbow, elbow_mean) if return_samples else None,
+        spread_factor=factor,
     )
 
 
