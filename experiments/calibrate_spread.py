@@ -1,15 +1,34 @@
-"""Fit the shipped model's spread scale on validation subjects, so that its uncertainty means something.
+"""Fit the shipped model's spread on validation subjects, so that its uncertainty means something.
 
-    .venv/bin/python experiments/calibrate_spread.py [--subjects 12] [--model PATH] [--write]
+    .venv/bin/python experiments/calibrate_spread.py [--fit-subjects 150] [--calibration-subjects 50]
+        [--subjects 12] [--model PATH] [--write]
 
-The MC-dropout spread of the wrist is too narrow: its 90% region holds the truth far less often than
-90% of the time. A split-conformal fix: on ``val`` subjects (never seen in training, nor used in any
-figure), the squared Mahalanobis distances ``z2`` of the true wrist under the per-axis spread; the
-factor ``k = sqrt(quantile_90(z2) / chi2_3(0.9))`` makes the 90% region hold 90% of them.
-``--write`` stores ``k`` in the model file (metadata ``spread_scale``), which inference applies to
-every spread. Held-out ``eval`` subjects, another draw, then say whether it holds:
-``watchdemo pose eval --json`` reports ``coverage_50``, ``coverage_90``, ``nll`` and
-``spread_error_correlation``. Writes ``experiments/results/calibrate_spread.json``.
+The MC-dropout spread of the wrist is too narrow (its 90% region holds the truth a third of the
+time) and follows the error only loosely (Pearson 0.24 on held-out subjects). Two fixes, compared
+side by side with the raw spread (:mod:`watchdemo.pose.spread`):
+
+- *scalar*: split-conformal, one factor ``k = sqrt(quantile_90(z2) / chi2_3(0.9))`` on the squared
+  Mahalanobis distances ``z2`` of the true wrist, so that the 90% region holds 90%. It leaves the
+  correlation where it was.
+- *adaptive* (normalised conformal): a log-linear difficulty model ``g(x)`` of the wrist error,
+  fitted on the first ``--fit-subjects`` validation subjects, sets the wrist spread to ``k g(x)``;
+  ``k`` as above. The correlation is then that of ``g`` with the error.
+
+Both factors ``k`` are fitted on the next ``--calibration-subjects`` validation subjects, which
+``g`` never saw (so the conformal coverage holds); ``g``'s correlation with the error there is its
+measured *ceiling* before any eval subject is looked at. Validation subjects are in no training set
+nor any other figure. Everything is reported on held-out ``eval`` subjects, draw 4.
+
+Measured (150 + 50 validation subjects): ``g`` follows the error with Pearson 0.40 on the
+calibration subjects; a gradient-boosted tree model (0.40) and a 32-unit MLP (0.41) on the same
+inputs do no better (ad-hoc checks with scikit-learn, not a dependency), nor do moving averages of
+the spread or the estimated wrist speed (+0.01), so about 0.4 is what these inputs tell about the
+error. Much of the rest is per subject: each subject's mean error alone correlates 0.38 with it.
+
+``--write`` stores the adaptive model in the model file (metadata ``spread_model``, plain numbers),
+which inference applies to every spread, offline and streaming; ``watchdemo pose eval --json``
+reports ``coverage_50``, ``coverage_90``, ``nll`` and ``spread_error_correlation``. Writes
+``experiments/results/calibrate_spread.json``.
 """
 
 from __future__ import annotations
@@ -20,48 +39,87 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.stats import chi2
 
+from watchdemo.pose.dataset import PoseDataset
 from watchdemo.pose.evaluation import evaluate, wrist_z2
 from watchdemo.pose.inference import PosePredictor
 from watchdemo.pose.models import PoseModel
+from watchdemo.pose.spread import SpreadModel, conformal_scale, difficulty_features, fit_difficulty
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "watchdemo" / "pose" / "default_model.pt"
 UNCERTAINTY_KEYS = ("coverage_50", "coverage_90", "nll", "spread_error_correlation", "wrist_spread_mean_cm", "combined_mean_cm")
+#: Metadata keys of a fitted spread; the raw predictor goes without them.
+SPREAD_KEYS = ("spread_scale", "spread_model")
+
+
+def difficulty_data(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """Difficulty features and wrist errors (metres) of the scored rows of ``data``, under the raw spread."""
+    rows = np.flatnonzero(data.scored)
+    result = predictor.predict_rows(
+        data.features, data.sequence_start, data.upper_len, data.lower_len, mc_samples=mc_samples, rows=rows
+    )
+    features = difficulty_features(data.features[rows], data.upper_len[rows], data.lower_len[rows], result)
+    return features, np.linalg.norm(result.wrist_mean - data.positions()[1][rows], axis=1)
+
+
+def seed_range(seeds: np.ndarray) -> str:
+    return f"{seeds[0]}..{seeds[-1]}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--subjects", type=int, default=12)
+    parser.add_argument("--fit-subjects", type=int, default=150, help="validation subjects g is fitted on")
+    parser.add_argument("--calibration-subjects", type=int, default=50, help="next validation subjects, for k")
+    parser.add_argument("--subjects", type=int, default=12, help="held-out eval subjects reported on")
     parser.add_argument("--model", type=Path, default=DEFAULT)
     parser.add_argument("--mc-samples", type=int, default=30)
-    parser.add_argument("--write", action="store_true", help="store the fitted scale in the model file")
+    parser.add_argument("--write", action="store_true", help="store the adaptive spread in the model file")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "calibrate_spread.json")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    torch.manual_seed(0)
     model, metadata = PoseModel.load(args.model)
-    raw = PosePredictor(model, {**metadata, "spread_scale": 1.0})
+    metadata = {key: value for key, value in metadata.items() if key not in SPREAD_KEYS}
+    raw = PosePredictor(model, metadata)
     spec = SyntheticSpec(random_seconds=60, shelf_goals=6)
-    val = synthetic_dataset(subject_seeds("val", args.subjects), spec, progress=False)
-    scale = float(np.sqrt(np.quantile(wrist_z2(raw, val, args.mc_samples), 0.9) / chi2.ppf(0.9, 3)))
+    seeds = subject_seeds("val", args.fit_subjects + args.calibration_subjects)
+    fit_seeds, calibration_seeds = seeds[: args.fit_subjects], seeds[args.fit_subjects :]
+    val = synthetic_dataset(seeds, spec, progress=False)
+    fit_set, calibration_set = val.select_subjects(fit_seeds), val.select_subjects(calibration_seeds)
+    difficulty = fit_difficulty(*difficulty_data(raw, fit_set, args.mc_samples))
+    features, error = difficulty_data(raw, calibration_set, args.mc_samples)
+    ceiling = float(np.corrcoef(difficulty.expected_error(features), error)[0, 1])
+    unit = PosePredictor(model, {**metadata, "spread_model": SpreadModel(1.0, difficulty).to_metadata()})
+    scalar = SpreadModel(conformal_scale(wrist_z2(raw, calibration_set, args.mc_samples)))
+    adaptive = SpreadModel(conformal_scale(wrist_z2(unit, calibration_set, args.mc_samples)), difficulty)
     test = synthetic_dataset(subject_seeds("eval", args.subjects, seed=4), spec, progress=False)
-    fitted = PosePredictor(model, {**metadata, "spread_scale": scale})
     result = {
-        "command": f"experiments/calibrate_spread.py --subjects {args.subjects}" + (" --write" if args.write else ""),
-        "fitted_on": "val subjects " + ", ".join(map(str, subject_seeds("val", args.subjects)[[0, -1]])),
-        "held_out": "eval subjects, draw 4",
-        "spread_scale": scale,
+        "command": f"experiments/calibrate_spread.py --fit-subjects {args.fit_subjects} --calibration-subjects "
+        f"{args.calibration_subjects} --subjects {args.subjects}" + (" --write" if args.write else ""),
+        "difficulty_fitted_on": "val subjects " + seed_range(fit_seeds),
+        "scale_fitted_on": "val subjects " + seed_range(calibration_seeds),
+        "held_out": f"eval subjects, draw 4 ({seed_range(subject_seeds('eval', args.subjects, seed=4))})",
+        "mc_samples": args.mc_samples,
+        "difficulty_error_correlation_on_calibration_subjects": ceiling,
+        "spread_scale": scalar.scale,
+        "adaptive_scale": adaptive.scale,
     }
-    for name, predictor in (("raw", raw), ("calibrated", fitted)):
+    predictors = {
+        "raw": raw,
+        "scalar": PosePredictor(model, {**metadata, "spread_scale": scalar.scale}),
+        "adaptive": PosePredictor(model, {**metadata, "spread_model": adaptive.to_metadata()}),
+    }
+    for name, predictor in predictors.items():
         overall = evaluate(predictor, test, args.mc_samples)["overall"]
         result[name] = {key: overall[key] for key in UNCERTAINTY_KEYS}
-        print(f"{name:10s} " + ", ".join(f"{key} {overall[key]:.3f}" for key in UNCERTAINTY_KEYS))
-    print(f"spread scale {scale:.2f} (fitted on {args.subjects} validation subjects)")
+        print(f"{name:8s} " + ", ".join(f"{key} {overall[key]:.3f}" for key in UNCERTAINTY_KEYS))
+    print(f"g follows the error with Pearson {ceiling:.3f} on the calibration subjects; "
+          f"k {scalar.scale:.2f} (scalar), {adaptive.scale:.2f} (adaptive)")
     if args.write:
-        model.save(args.model, {**metadata, "spread_scale": round(scale, 4)})
-        print(f"wrote spread_scale into {args.model}")
+        model.save(args.model, {**metadata, "spread_model": adaptive.to_metadata()})
+        print(f"wrote the adaptive spread into {args.model}")
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out}")
 
