@@ -60,6 +60,27 @@ def test_gail_resumes_from_its_checkpoint_and_trains_on(tmp_path, scripted_demos
     assert any(not np.allclose(first[k], after[k]) for k in first)
 
 
+def test_select_best_keeps_the_checkpoint_that_placed_most_validation_goals(tmp_path, scripted_demos):
+    from watchdemo.policies.evaluate import evaluate
+    from watchdemo.policies.selection import BEST, SELECTION, VALIDATION_GOAL_SEED, VALIDATION_GOALS
+
+    run = tmp_path / "run"
+    # A long warm start places a few goals; GAIL at a rash learning rate then unlearns it.
+    config = TrainConfig(algo="gail", select_best=True, **{**TINY, "warm_start_epochs": 40}, learning_rate=3e-3)
+    train(config, scripted_demos, run)
+    summary = train(TrainConfig(), scripted_demos, run, resume=True, timesteps=240)  # scores carry on
+    selection = json.loads((run / SELECTION).read_text())
+    assert [entry["timesteps"] for entry in selection["checkpoints"]] == [80, 160, 240]
+    best = max(reversed(selection["checkpoints"]), key=lambda entry: entry["score"])
+    assert selection["best"] == best == summary["selected"]
+    assert best["timesteps"] < 240, selection  # else this test would not tell kept from last
+    assert (run / runs.POLICY).read_bytes() == (run / BEST / runs.POLICY).read_bytes()
+    assert (run / runs.POLICY).read_bytes() != (run / runs.CHECKPOINT / runs.POLICY).read_bytes()
+    # The run's policy is the kept one: eval on the validation goals finds the score it was kept for.
+    clean = evaluate(run, VALIDATION_GOALS, goal_seed=VALIDATION_GOAL_SEED).summary()["success_rate"]
+    assert clean == best["clean"] > 0
+
+
 def test_resume_refuses_other_demos_and_a_new_run_refuses_an_existing_folder(tmp_path, scripted_demos):
     run = tmp_path / "run"
     train(TrainConfig(algo="gail", relabel="none", **TINY), scripted_demos, run)

@@ -20,6 +20,7 @@ _CONFIG_OPTIONS = (
     "algo", "timesteps", "seed", "task_weight", "task_axes", "task_clearance", "collision_penalty", "success_bonus",
     "warm_start_epochs", "relabel", "normalize",
     "bc_epochs", "promp_weights", "n_envs", "vec_env", "train_goals", "train_perturb", "checkpoint_every",
+    "select_best",
 )
 
 
@@ -99,6 +100,9 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     more.add_argument("--checkpoint-every", type=positive_int, metavar="STEPS",
                       help="env steps between checkpoints, taken between rounds: what a kill can lose and "
                       "--resume continues from (default 50000)")
+    more.add_argument("--select-best", action=argparse.BooleanOptionalAction,
+                      help="score every checkpoint on validation goals of its own (uniform:100, goal seed 7, clean "
+                      "and perturbed) and keep the best as the run's policy (GAIL and PPO; default off)")
     parser.set_defaults(func=_train)
 
 
@@ -124,6 +128,10 @@ def _train(args: argparse.Namespace) -> int:
               f"({summary['steps_per_second']:.0f} steps/s): {args.out}")
     else:
         print(f"trained {config.algo} in {summary['seconds']:.0f} s: {args.out}")
+    if summary.get("selected"):
+        best = summary["selected"]
+        print(f"kept the checkpoint at {best['timesteps']} steps, the best on the validation goals: "
+              f"{best['clean']:.0%} placed, {best['perturbed']:.0%} perturbed (every score: {args.out}/selection.json)")
     return 0
 
 

@@ -66,6 +66,9 @@ class TrainConfig:
         disc_updates: discriminator updates per GAIL round (one round = ``n_envs * n_steps`` steps).
         disc_learning_rate: discriminator learning rate.
         checkpoint_every: env steps between checkpoints (for ``--resume``).
+        select_best: score every checkpoint on validation goals of its own, clean and perturbed, and
+            make the best one the run's policy (:mod:`watchdemo.policies.selection`); resumable
+            learners only (GAIL, PPO).
     """
 
     algo: str = "gail"
@@ -97,6 +100,7 @@ class TrainConfig:
     disc_updates: int = 4
     disc_learning_rate: float = 3e-4
     checkpoint_every: int = 50_000
+    select_best: bool = False
 
     def __post_init__(self) -> None:
         from watchdemo.envs.goals import goal_set

@@ -34,6 +34,7 @@ from watchdemo.core.files import atomic_path, atomic_write_json
 from watchdemo.policies import runs, serialization
 from watchdemo.policies.config import TrainConfig
 from watchdemo.policies.rewards import OutcomeTerms
+from watchdemo.policies.selection import BestCheckpoint
 
 
 class Learner:
@@ -93,7 +94,8 @@ class SB3Learner(Learner):
         model.set_env(policy_env)
         if not done:
             self.pretrain(model, demos, normalizer)
-        checkpointer = Checkpointer(self.out, config.checkpoint_every, done)
+        selector = BestCheckpoint(self.out) if config.select_best and self.resumable else None
+        checkpointer = Checkpointer(self.out, config.checkpoint_every, done, selector)
         rounds = (config.timesteps - done) // config.round_steps
         if rounds:
             self.learn(model, rounds * config.round_steps, checkpointer, normalizer)
@@ -101,7 +103,10 @@ class SB3Learner(Learner):
             checkpointer.maybe_save(model, normalizer, self.reward_net, force=True)
         save_artifacts(self.out, model, normalizer, self.reward_net)
         venv.close()
-        return {"timesteps": int(model.num_timesteps), "trained_steps": int(model.num_timesteps) - done}
+        summary = {"timesteps": int(model.num_timesteps), "trained_steps": int(model.num_timesteps) - done}
+        if selector is not None:
+            summary["selected"] = selector.restore()
+        return summary
 
     def policy_env(self, venv: VecEnv, model: PPO, demos: list, done: int) -> VecEnv:
         """The env the policy acts in (before normalisation): the plain training envs by default."""
@@ -178,7 +183,8 @@ def behaviour_clone(model: PPO, demos: list, epochs: int, normalizer: VecNormali
 
 
 class Checkpointer:
-    """Save the model, its normaliser and the discriminator to ``run/checkpoint`` every so many steps.
+    """Save the model, its normaliser and the discriminator to ``run/checkpoint`` every so many steps
+    (and, with a ``selector``, score each checkpoint and keep the best: :mod:`~watchdemo.policies.selection`).
 
     Only between rounds (after a PPO update, before the next rollout), so that a checkpoint's step
     count is a whole number of rounds and its weights have learnt from every one of those steps:
@@ -187,9 +193,10 @@ class Checkpointer:
     the previous checkpoint, never a mix of two.
     """
 
-    def __init__(self, run: Path, every: int, done: int = 0) -> None:
+    def __init__(self, run: Path, every: int, done: int = 0, selector: BestCheckpoint | None = None) -> None:
         self.folder = run / runs.CHECKPOINT
         self.every = every
+        self.selector = selector
         self._last = done
 
     def maybe_save(self, model: PPO, normalizer: VecNormalize | None, reward_net: Any = None, force: bool = False) -> None:
@@ -200,6 +207,8 @@ class Checkpointer:
             folder.mkdir()
             save_artifacts(folder, model, normalizer, reward_net)
             atomic_write_json(folder / runs.PROGRESS, {"timesteps": int(model.num_timesteps)})
+        if self.selector is not None and self.selector.scored_last != model.num_timesteps:
+            self.selector.consider(self.folder, model.num_timesteps, model.policy, normalizer)
 
 
 class CheckpointCallback(BaseCallback):
