@@ -40,7 +40,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds (default 0 1 2)")
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS), help="which variants")
     parser.add_argument("--demos", default="virtual", help="demos folder or built-in set (default virtual)")
-    parser.add_argument("--timesteps", type=int, help="GAIL/PPO budget (default 400000, or 60000 with --quick)")
+    parser.add_argument("--timesteps", type=int, help="GAIL/PPO budget (default 600000, or 60000 with --quick)")
     parser.add_argument("--tag", help="write the results to learning_task[_quick]_TAG.{json,md,png} (for ablations on fewer seeds)")
     parser.add_argument("--address", help="Ray cluster to run on (default: RAY_ADDRESS, else this machine)")
     parser.add_argument("--cpus-per-task", type=int, default=1, help="CPUs Ray reserves per task (default 1)")

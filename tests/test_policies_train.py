@@ -25,7 +25,7 @@ from watchdemo.policies.serialization import load_policy
 from watchdemo.policies.train import train
 
 TINY = {"n_envs": 2, "n_steps": 40, "batch_size": 40, "timesteps": 160, "checkpoint_every": 80, "bc_epochs": 2,
-        "warm_start_epochs": 1}
+        "warm_start_epochs": 1, "select_best": False}
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_select_best_keeps_the_checkpoint_that_placed_most_validation_goals(tmp_
 
     run = tmp_path / "run"
     # A long warm start places a few goals; GAIL at a rash learning rate then unlearns it.
-    config = TrainConfig(algo="gail", select_best=True, **{**TINY, "warm_start_epochs": 40}, learning_rate=3e-3)
+    config = TrainConfig(algo="gail", **{**TINY, "warm_start_epochs": 40, "select_best": True}, learning_rate=3e-3)
     train(config, scripted_demos, run)
     summary = train(TrainConfig(), scripted_demos, run, resume=True, timesteps=240)  # scores carry on
     selection = json.loads((run / SELECTION).read_text())
@@ -119,7 +119,7 @@ def test_a_run_killed_mid_training_resumes_to_where_it_would_have_ended(algo, tm
     asked for more often than a round: they still come between rounds, with weights that match."""
     rounds, round_steps = 6, 2 * 120  # --n-envs 2 x the default 120 steps per env
     options = ["--algo", algo, "--demos", "scripted", "--n-envs", "2", "--timesteps", str(rounds * round_steps),
-               "--checkpoint-every", "100", "--warm-start-epochs", "1"]
+               "--checkpoint-every", "100", "--warm-start-epochs", "1", "--no-select-best"]
     killed = tmp_path / "killed"
     process = subprocess.Popen([sys.executable, "-m", "watchdemo.cli", "train", *options, "--out", str(killed)],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -26,8 +26,9 @@ from watchdemo.core.errors import UserError
 
 #: How much faster than real time the virtual watch plays the session.
 SPEED = 4.0
-#: GAIL's budget: about 6 minutes at the 1000-1100 steps/s of a shared 2-core machine.
-GAIL_TIMESTEPS = 400_000
+#: GAIL's budget (checkpoints scored on validation goals, the best kept): about 10 minutes at the
+#: 1000-1100 steps/s of a shared 2-core machine.
+GAIL_TIMESTEPS = 600_000
 #: The goal set both policies are evaluated on.
 EVAL_GOALS = "uniform:50"
 #: Figures of each policy's summary that the JSON report carries.

@@ -65,7 +65,7 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
                         "'scripted' (via-point expert) or 'virtual' (the virtual human's true wrist paths)")
     parser.add_argument("--algo", choices=("gail", "bc", "ppo", "promp", "scripted"), help="learner (default gail)")
     parser.add_argument("--out", required=True, type=Path, help="run folder to write")
-    parser.add_argument("--timesteps", type=positive_int, help="env steps of GAIL/PPO training (default 400000)")
+    parser.add_argument("--timesteps", type=positive_int, help="env steps of GAIL/PPO training (default 600000)")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint, "
                         "with its own settings (and its demos, unless --demos is given); --timesteps sets a new budget")
@@ -102,7 +102,7 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
                       "--resume continues from (default 50000)")
     more.add_argument("--select-best", action=argparse.BooleanOptionalAction,
                       help="score every checkpoint on validation goals of its own (uniform:100, goal seed 7, clean "
-                      "and perturbed) and keep the best as the run's policy (GAIL and PPO; default off)")
+                      "and perturbed) and keep the best as the run's policy (GAIL and PPO; default on)")
     parser.set_defaults(func=_train)
 
 

@@ -72,7 +72,7 @@ class TrainConfig:
     """
 
     algo: str = "gail"
-    timesteps: int = 400_000
+    timesteps: int = 600_000
     seed: int = 0
     task_weight: float = 3.0
     task_axes: str = "xyz"
@@ -100,7 +100,7 @@ class TrainConfig:
     disc_updates: int = 4
     disc_learning_rate: float = 3e-4
     checkpoint_every: int = 50_000
-    select_best: bool = False
+    select_best: bool = True
 
     def __post_init__(self) -> None:
         from watchdemo.envs.goals import goal_set

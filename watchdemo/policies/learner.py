@@ -207,7 +207,8 @@ class Checkpointer:
             folder.mkdir()
             save_artifacts(folder, model, normalizer, reward_net)
             atomic_write_json(folder / runs.PROGRESS, {"timesteps": int(model.num_timesteps)})
-        if self.selector is not None and self.selector.scored_last != model.num_timesteps:
+        # A run's only checkpoint, its last, leaves nothing to choose: it is not scored.
+        if self.selector is not None and (self.selector.history or not force) and self.selector.scored_last != model.num_timesteps:
             self.selector.consider(self.folder, model.num_timesteps, model.policy, normalizer)
 
 

@@ -12,8 +12,8 @@ the goal itself, the policy pressed the held cube onto the board and the palm be
 struck it (most of the 63% collisions measured with the old defaults). :class:`OutcomeTerms`
 adds a penalty on the step of the first collision and a bonus for success at the horizon: together
 with the carry point (and dropping demos whose replay strikes the shelf) they took GAIL from 23%
-to 73% success on ``uniform:50`` at 200k steps, with no collisions, and to 92% at the 400k-step
-default (3 seeds; ``experiments/results/learning_task*.md``).
+to 73% success on ``uniform:50`` at 200k steps, with no collisions, and to 92% at 400k steps
+(3 seeds; ``experiments/results/learning_task*.md``).
 
 * ``PPO`` on the task term alone: the env's reward replaced by :func:`task_reward_fn` through
   ``imitation``'s ``RewardVecEnvWrapper``.

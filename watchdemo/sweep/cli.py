@@ -37,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help=f"learners and variants: {', '.join(VARIANTS)}")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0], metavar="S", help="training seeds (default 0)")
     parser.add_argument("--timesteps", nargs="+", type=positive_int, metavar="N",
-                        help="GAIL/PPO budgets, env steps (default 400000)")
+                        help="GAIL/PPO budgets, env steps (default 600000)")
     parser.add_argument("--goals", nargs="+", default=["between", "uniform:50"], metavar="SET",
                         help="evaluation goal sets: demo, between, uniform:N (default between uniform:50)")
     parser.add_argument("--perturb", choices=("both", "yes", "no"), default="both",
