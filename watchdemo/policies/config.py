@@ -53,7 +53,7 @@ class TrainConfig:
         train_goal_seed: seed of that draw.
         train_perturb: share of the training episodes run in the perturbed setting (action noise
             and moved starts, as ``eval --perturb`` has them), so the policy may learn to recover.
-            Off by default because, measured, it does not: with 0.5, GAIL on the quickstart's demos
+            Off by default because, measured (before checkpoint selection), it does not: with 0.5, GAIL on the quickstart's demos
             (seeds 0-2, fresh goal draws 101/202/303) placed 94.7% clean and 83.5% perturbed,
             against 97.7% and 90.3% without (``experiments/results/fresh_goals_train_perturb.json``).
         n_steps: PPO rollout steps per env per update (a multiple of the 40-step horizon).
