@@ -16,6 +16,7 @@ checkpoint's score.
 from __future__ import annotations
 
 import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -79,6 +80,9 @@ class BestCheckpoint:
             with atomic_path(self.run / BEST) as folder:
                 shutil.copytree(checkpoint, folder)
         atomic_write_json(self.run / SELECTION, {"goals": self.label, "best": self.best, "checkpoints": self.history})
+        kept = "kept, the best so far" if self.best is entry else f"the best stays at {self.best['timesteps']} steps"
+        print(f"\ncheckpoint at {timesteps} steps: {clean:.0%} of the validation goals placed, {perturbed:.0%} perturbed; "
+              f"{kept}", file=sys.stderr, flush=True)
 
     def restore(self) -> dict[str, Any] | None:
         """Make the best checkpoint's policy (and normaliser, discriminator) the run's; return its entry."""
