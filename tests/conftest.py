@@ -1,4 +1,4 @@
-"""Shared test fixtures: free UDP ports, and offscreen MuJoCo rendering."""
+"""Shared test fixtures: free UDP ports, a small disk, the shipped pose model, and offscreen MuJoCo rendering."""
 
 from __future__ import annotations
 
@@ -16,6 +16,14 @@ def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         return sock.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def predictor():
+    """The shipped pose model (loaded once: several test modules use it)."""
+    from watchdemo.pose.inference import PosePredictor
+
+    return PosePredictor.load()
 
 
 @pytest.fixture

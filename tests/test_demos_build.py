@@ -28,13 +28,6 @@ def write_session(path, session, *, events=True, metadata=None):
 
 
 @pytest.fixture(scope="module")
-def predictor():
-    from watchdemo.pose.inference import PosePredictor
-
-    return PosePredictor.load()
-
-
-@pytest.fixture(scope="module")
 def marked(tmp_path_factory, predictor):
     """A session with start/stop markers built into a demos folder, with its truth."""
     folder = tmp_path_factory.mktemp("marked")

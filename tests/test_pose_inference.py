@@ -24,11 +24,6 @@ from watchdemo.sim.virtual_session import make_session
 torch.set_num_threads(1)
 
 
-@pytest.fixture(scope="module")
-def predictor():
-    return PosePredictor.load()
-
-
 def test_default_model_is_far_better_than_a_constant_guess_on_held_out_subjects(predictor):
     data = synthetic_dataset(subject_seeds("eval", 2, seed=99), SyntheticSpec(random_seconds=30, shelf_goals=0), progress=False)
     wrist_error, elbow_error = dataset_errors(predictor, data, mc_samples=10)

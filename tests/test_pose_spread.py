@@ -8,7 +8,6 @@ import pytest
 import torch
 
 from watchdemo.pose.calibration import calibrate
-from watchdemo.pose.inference import PosePredictor
 from watchdemo.pose.spread import (
     DIFFICULTY_FEATURES,
     Difficulty,
@@ -20,11 +19,6 @@ from watchdemo.pose.spread import (
 from watchdemo.sim.virtual_session import make_session
 
 torch.set_num_threads(1)
-
-
-@pytest.fixture(scope="module")
-def predictor():
-    return PosePredictor.load()
 
 
 def test_fit_difficulty_recovers_a_log_linear_mean_error():
