@@ -26,7 +26,7 @@ from watchdemo.core.errors import UserError
 
 #: How much faster than real time the virtual watch plays the session.
 SPEED = 4.0
-#: GAIL's budget (checkpoints scored on validation goals, the best kept): about 10 minutes at the
+#: GAIL's budget (checkpoints scored on validation goals, the best kept): about 7 minutes at the
 #: 1000-1100 steps/s of a shared 2-core machine.
 GAIL_TIMESTEPS = 600_000
 #: The goal set both policies are evaluated on.
@@ -147,7 +147,7 @@ def _register_quickstart(subparsers: argparse._SubParsersAction) -> None:
             "A first run, end to end, without a watch: a virtual person wearing a virtual watch calibrates and "
             "demonstrates six placements over loopback UDP while the recorder writes them to an MCAP file; "
             "the demos are built from the recording (pose model, retargeting, replay); GAIL and BC are trained "
-            "on them and evaluated on 50 unseen goals (uniform:50), with plots. About 10 minutes on 2 cores."
+            "on them and evaluated on 50 unseen goals (uniform:50), with plots. About 8 minutes on 2 cores."
         ),
     )
     parser.add_argument("--out", type=Path, default=Path("quickstart"), help="folder for everything (default ./quickstart)")
