@@ -341,7 +341,7 @@ class SometimesPerturbed(gym.Wrapper):
     """At each reset, the perturbed setting (as :func:`make_env`'s ``perturb``) with probability ``share``.
 
     For training: a policy that has met action noise and moved starts learns to recover from them,
-    while most of its episodes stay clean. The draw uses the env's own seeded generator.
+    while the other episodes stay clean. The draw uses the env's own seeded generator.
     """
 
     def __init__(self, env: gym.Env, share: float):

@@ -96,7 +96,7 @@ def _register_train(subparsers: argparse._SubParsersAction) -> None:
     more.add_argument("--train-goals", help="goal set the training envs draw from (default uniform:1000)")
     more.add_argument("--train-perturb", type=_share, metavar="SHARE",
                       help="share of training episodes run perturbed (action noise, moved starts), so the policy "
-                      "learns to recover (default 0)")
+                      "learns to recover (default 0.5)")
     more.add_argument("--checkpoint-every", type=positive_int, metavar="STEPS",
                       help="env steps between checkpoints, taken between rounds: what a kill can lose and "
                       "--resume continues from (default 50000)")

@@ -52,10 +52,13 @@ class TrainConfig:
         train_goals: goal set the training envs draw from (never the eval goals' draw).
         train_goal_seed: seed of that draw.
         train_perturb: share of the training episodes run in the perturbed setting (action noise
-            and moved starts, as ``eval --perturb`` has them), so the policy may learn to recover.
-            Off by default because, measured (before checkpoint selection), it does not: with 0.5, GAIL on the quickstart's demos
-            (seeds 0-2, fresh goal draws 101/202/303) placed 94.7% clean and 83.5% perturbed,
-            against 97.7% and 90.3% without (``experiments/results/fresh_goals_train_perturb.json``).
+            and moved starts, as ``eval --perturb`` has them), so the policy learns to recover.
+            Measured with checkpoint selection, GAIL on the quickstart's demos (seeds 0-2; the share
+            chosen on the validation draw, goal seed 7): on fresh goal draws 101/202/303 it placed
+            95.5% clean and 90.5% perturbed with 0, 99.0% and 93.0% with 0.3, 99.8% and 94.0% with
+            0.5 (404/505/606: 99.7% and 95.0%; ``experiments/results/fresh_goals*.json``). Without
+            selection, one final checkpoint each, 0.5 had measured worse (94.7%, 83.5%), a draw of
+            the checkpoint lottery that selection takes out.
         n_steps: PPO rollout steps per env per update (a multiple of the 40-step horizon).
         batch_size: PPO minibatch size.
         n_epochs: PPO epochs per update.
@@ -89,7 +92,7 @@ class TrainConfig:
     vec_env: str = "dummy"
     train_goals: str = "uniform:1000"
     train_goal_seed: int = 1000
-    train_perturb: float = 0.0
+    train_perturb: float = 0.5
     n_steps: int = 120
     batch_size: int = 240
     n_epochs: int = 5

@@ -5,7 +5,8 @@ quickstart's demos, validated on ``uniform:100`` with goal seed 7 (placed clean 
 seed 0 at 300k steps 75% / 69%, at 350k 94% / 92%, at 400k 88% / 84%, at 700k 96% / 67%; seed 2 at
 400k 50% / 80%, at 600k 100% / 93%, at 700k 83% / 56%. On fresh goal draws (seeds 101, 202, 303,
 ``experiments/fresh_goals.py``) the three seeds' 400k policies placed 81.8% ± 14.0% clean and
-83.7% ± 4.2% perturbed; the checkpoints kept from 600k-step runs 95.5% ± 3.6% and 90.5% ± 1.9%.
+83.7% ± 4.2% perturbed; the checkpoints kept from 600k-step runs 95.5% ± 3.6% and 90.5% ± 1.9%
+(99.8% and 94.0% with half the training episodes perturbed, ``TrainConfig.train_perturb``).
 So every checkpoint's policy is run on validation goals, clean and
 perturbed (:data:`VALIDATION_GOALS`, drawn with :data:`VALIDATION_GOAL_SEED`: a draw that no
 reported figure uses), and the best mean success is kept in ``run/best`` (ties: the later one).
