@@ -66,7 +66,8 @@ def test_select_best_keeps_the_checkpoint_that_placed_most_validation_goals(tmp_
 
     run = tmp_path / "run"
     # A long warm start places a few goals; GAIL at a rash learning rate then unlearns it.
-    config = TrainConfig(algo="gail", **{**TINY, "warm_start_epochs": 40, "select_best": True}, learning_rate=3e-3)
+    config = TrainConfig(algo="gail", **{**TINY, "warm_start_epochs": 40, "select_best": True}, learning_rate=3e-3,
+                         train_perturb=0.0)
     train(config, scripted_demos, run)
     summary = train(TrainConfig(), scripted_demos, run, resume=True, timesteps=240)  # scores carry on
     selection = json.loads((run / SELECTION).read_text())
