@@ -143,8 +143,7 @@ def test_convert_rewrites_an_old_pickled_run_that_eval_and_resume_refuse(ppo_mod
     assert f"watchdemo convert {run}" in eval_fails_in_one_line(run, capsys)
     assert f"watchdemo convert {run}" in one_line_error(capsys, ["train", "--resume", "--out", str(run)])
     assert main(["convert", str(run)]) == 0
-    out = capsys.readouterr().out
-    assert "only with runs you made yourself" in out and out.count("converted") == 2
+    assert capsys.readouterr().out.count("converted") == 2
     assert_acts_as(run, model, normalizer)
     assert main(["train", "--resume", "--out", str(run), "--timesteps", "160"]) == 0
     assert runs.read_json(run / runs.CHECKPOINT / runs.PROGRESS) == {"timesteps": 160}
@@ -157,15 +156,18 @@ def test_convert_rewrites_an_old_pickled_run_that_eval_and_resume_refuse(ppo_mod
     del model.payload
     plant(attacked / runs.PICKLED_NORMALIZER, marker)
     assert "watchdemo convert" in eval_fails_in_one_line(attacked, capsys)
+    assert "cannot convert" in one_line_error(capsys, ["convert", str(attacked)])  # the planted statistics
+    (attacked / runs.PICKLED_NORMALIZER).unlink()
+    assert main(["convert", str(attacked)]) == 0  # the payload in the zip's pickled data is never read
     assert not marker.exists()
-    PPO.load(attacked / runs.PICKLED_POLICY)
+    PPO.load(attacked / runs.PICKLED_POLICY)  # as SB3 loads it: the payload runs
     assert marker.exists()
 
 
-def test_convert_help_warns_it_unpickles_and_refuses_a_run_without_pickle_files(gail_run, capsys):
+def test_convert_help_says_it_runs_nothing_and_refuses_a_run_without_pickle_files(gail_run, capsys):
     with pytest.raises(SystemExit):
         main(["convert", "--help"])
-    assert "only runs you trained yourself" in " ".join(capsys.readouterr().out.split())
+    assert "a crafted file runs no code" in " ".join(capsys.readouterr().out.split())
     assert "nothing to convert" in one_line_error(capsys, ["convert", str(gail_run)])
 
 

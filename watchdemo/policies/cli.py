@@ -323,17 +323,17 @@ def _compare(args: argparse.Namespace) -> int:
 def _register_convert(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "convert",
-        help="rewrite a run from an older watchdemo (policy.zip, vecnormalize.pkl) as tensors and JSON; "
-        "it unpickles, so only for your own runs",
+        help="rewrite a run from an older watchdemo (policy.zip, vecnormalize.pkl) as tensors and JSON, "
+        "without running anything the files hold",
         description=(
             "Read the pickle files an older watchdemo saved in a run folder and its checkpoint (policy.zip, "
             "vecnormalize.pkl) and write the tensors and JSON that eval and train --resume load now "
-            "(policy.pt, policy.json, optimizer.pt, normalizer.json) next to them. Unpickling runs whatever "
-            "code a crafted file holds: this is the one command that does it, so convert only runs you "
-            "trained yourself. Anyone else's run: ask them for a new one, or retrain it."
+            "(policy.pt, policy.json, optimizer.pt, normalizer.json) next to them. The weights are read as "
+            "tensors only, the network is built from the run's config.json, and the statistics are read by an "
+            "unpickler that makes numpy arrays and nothing else, so a crafted file runs no code."
         ),
     )
-    parser.add_argument("run", type=Path, metavar="RUN", help="your own run folder from an older 'watchdemo train'")
+    parser.add_argument("run", type=Path, metavar="RUN", help="a run folder from an older 'watchdemo train'")
     parser.set_defaults(func=_convert)
 
 
@@ -341,7 +341,6 @@ def _convert(args: argparse.Namespace) -> int:
     from watchdemo.policies import runs
     from watchdemo.policies.convert import convert_run
 
-    print(f"unpickling the old files of {args.run}: unpickling runs code, so do this only with runs you made yourself")
     for folder in convert_run(args.run):
         written = [runs.POLICY, runs.POLICY_SPEC, runs.OPTIMIZER]
         written += [runs.NORMALIZER] if (folder / runs.NORMALIZER).is_file() else []

@@ -104,8 +104,8 @@ def refuse_pickled(run: Path, folder: Path) -> None:
     if pickled and not (folder / POLICY).is_file():
         raise UserError(
             f"{run} was saved by an older watchdemo as pickle ({', '.join(pickled)}), which is never loaded because "
-            f"unpickling can run code: retrain it with 'watchdemo train', or if the run is your own, convert it "
-            f"with 'watchdemo convert {run}'"
+            f"unpickling can run code: convert it with 'watchdemo convert {run}' (which runs nothing the files hold), "
+            f"or retrain it with 'watchdemo train'"
         )
 
 
