@@ -85,3 +85,14 @@ def _unwidened(result):
     """The raw MC summary of a calibrated result: its standard deviations over the factor."""
     factor = result.spread_factor[:, None]
     return dataclasses.replace(result, wrist_std=result.wrist_std / factor, elbow_std=result.elbow_std / factor)
+
+
+def test_a_model_file_whose_spread_model_names_other_features_is_one_clear_error(predictor, tmp_path):
+    from watchdemo.core.errors import UserError
+    from watchdemo.pose.inference import PosePredictor
+
+    metadata = {**predictor.metadata, "spread_model": {**predictor.metadata["spread_model"]}}
+    metadata["spread_model"]["difficulty"] = {**metadata["spread_model"]["difficulty"], "features": ["something_else"]}
+    predictor.model.save(tmp_path / "m.pt", metadata)
+    with pytest.raises(UserError, match="not a usable pose model.*other difficulty features"):
+        PosePredictor.load(tmp_path / "m.pt")

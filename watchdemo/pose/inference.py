@@ -110,11 +110,10 @@ class PosePredictor:
         path = Path(path)
         if not path.is_file():
             raise UserError(f"{path}: no such model file (train one with `watchdemo pose train`)")
-        try:
-            model, metadata = PoseModel.load(path)
+        try:  # the weights, and the spread model in the metadata
+            return cls(*PoseModel.load(path))
         except Exception as error:  # a garbled or cut file fails in any of torch's many ways (never running code)
             raise UserError(f"{path}: not a usable pose model ({one_line(error)})") from None
-        return cls(model, metadata)
 
     @property
     def window(self) -> int:
