@@ -3,7 +3,8 @@
     .venv/bin/python experiments/wearmocap_model.py [--subjects 8] [--seconds 60] [--seed 9]
 
 Held-out virtual subjects (``eval`` draw ``--seed``, which nothing was tuned on) do natural motion
-and, apart, reach-and-place demos. For the authors' model (``--model wearmocap-2023-12``), the
+in the reaching style (``natural``) and in the style of the authors' recorded postures
+(``recorded``, :mod:`watchdemo.sim.postures`) and, apart, reach-and-place demos. For the authors' model (``--model wearmocap-2023-12``), the
 shipped model and a constant guess (every row at the mean true pose), against the truth: combined,
 wrist and elbow error, and the forearm's and upper arm's direction error. Writes
 ``experiments/results/wearmocap_model.json``.
@@ -55,7 +56,12 @@ def main() -> None:
     seeds = subject_seeds("eval", args.subjects, seed=args.seed)
     models = {"wearmocap-2023-12": PosePredictor.load("wearmocap-2023-12"), "shipped": PosePredictor.load()}
     result = {"command": f"experiments/wearmocap_model.py --subjects {args.subjects} --seconds {args.seconds:g} --seed {args.seed}"}
-    for motion, spec in (("natural", SyntheticSpec(args.seconds, 0)), ("demos", SyntheticSpec(0, 6))):
+    motions = {
+        "natural": SyntheticSpec(args.seconds, 0),
+        "recorded": SyntheticSpec(args.seconds, 0, styles=("recorded",)),
+        "demos": SyntheticSpec(0, 6),
+    }
+    for motion, spec in motions.items():
         data = synthetic_dataset(seeds, spec, progress=False)
         elbow_true, wrist_true = (p[data.scored] for p in data.positions())
         rows = np.flatnonzero(data.scored)
@@ -70,7 +76,7 @@ def main() -> None:
         ]
         for name, entry in result[motion].items():
             if isinstance(entry, dict):
-                print(f"{motion:8s} {name:18s} combined {entry['combined_mean_cm']:5.1f} cm (wrist {entry['wrist_mean_cm']:.1f}, "
+                print(f"{motion:9s} {name:18s} combined {entry['combined_mean_cm']:5.1f} cm (wrist {entry['wrist_mean_cm']:.1f}, "
                       f"elbow {entry['elbow_mean_cm']:.1f}); forearm {entry['forearm_direction_median_deg']:.0f} deg, "
                       f"upper arm {entry['upper_arm_direction_median_deg']:.0f} deg off; upper arm at "
                       f"{entry['upper_arm_elevation_mean_deg']:.0f} deg")

@@ -7,9 +7,13 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from watchdemo.core.cli_options import count, positive_int
 from watchdemo.core.errors import UserError
+
+if TYPE_CHECKING:
+    from watchdemo.pose.synthetic import SyntheticSpec
 
 TARGET_CHOICES = ("sixd", "quat", "xyz", "polar")
 
@@ -65,6 +69,20 @@ def _data_options(parser: argparse.ArgumentParser, subjects: int, what: str) -> 
                        help=f"virtual {what} subjects (default: %(default)s)")
     group.add_argument("--seconds", type=_positive, default=90.0,
                        help="seconds of natural random motion per virtual subject (default: %(default)s)")
+    group.add_argument("--styles", nargs="+", default=["reaching"], metavar="STYLE",
+                       help="how the virtual subjects move: reaching (the hand to places), recorded (postures drawn like "
+                            "the seed authors' recorded people), or both, split evenly (default: reaching)")
+
+
+def _synthetic_spec(args: argparse.Namespace, shelf_goals: int) -> SyntheticSpec:
+    """The virtual subjects' recordings the data options ask for."""
+    from watchdemo.pose.synthetic import SyntheticSpec
+    from watchdemo.sim.virtual_session import MOTION_STYLES
+
+    unknown = sorted(set(args.styles) - set(MOTION_STYLES))
+    if unknown:
+        raise UserError(f"unknown motion style {', '.join(unknown)}: choose from {', '.join(MOTION_STYLES)}")
+    return SyntheticSpec(random_seconds=args.seconds, shelf_goals=shelf_goals, styles=tuple(args.styles))
 
 
 def _threads(args: argparse.Namespace) -> None:
@@ -152,7 +170,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _training_data(args: argparse.Namespace):
-    from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+    from watchdemo.pose.synthetic import subject_seeds, synthetic_dataset
 
     if args.data == "csv":
         from watchdemo.pose.wearmocap import import_csv_files
@@ -163,7 +181,7 @@ def _training_data(args: argparse.Namespace):
             raise UserError("training on CSV data needs at least two files (subjects): one is held out for validation")
         held_out = subjects[-max(1, len(subjects) // 5):]
         return data.select_subjects(held_out, exclude=True), data.select_subjects(held_out)
-    spec = SyntheticSpec(random_seconds=args.seconds, shelf_goals=args.shelf_goals)
+    spec = _synthetic_spec(args, args.shelf_goals)
     train = synthetic_dataset(subject_seeds("train", args.subjects), spec)
     val = synthetic_dataset(subject_seeds("val", args.val_subjects), spec)
     return train, val
@@ -210,14 +228,10 @@ def _eval(args: argparse.Namespace) -> int:
 
         data = import_csv_files(_csv_paths(args))
     else:
-        from watchdemo.pose.synthetic import (
-            SyntheticSpec,
-            subject_seeds,
-            synthetic_dataset,
-        )
+        from watchdemo.pose.synthetic import subject_seeds, synthetic_dataset
 
         seeds = subject_seeds("eval", args.subjects, seed=args.seed)
-        data = synthetic_dataset(seeds, SyntheticSpec(random_seconds=args.seconds, shelf_goals=0))
+        data = synthetic_dataset(seeds, _synthetic_spec(args, shelf_goals=0))
     report = evaluate(predictor, data, mc_samples=args.mc_samples)
     overall = report["overall"]
     print(f"{'subject':>10} {'wrist':>8} {'elbow':>8} {'combined':>9}  (mean error, cm)")

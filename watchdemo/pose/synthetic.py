@@ -10,7 +10,7 @@ nor any of its motion or noise, is ever seen in training:
 - ``eval``: ``1_000_000 + 10_000 * seed + i`` for ``watchdemo pose eval --seed SEED``.
 
 Each subject makes a calibrated recording of natural random arm motion over the whole reachable
-space and, optionally, one of reach-and-place demonstrations to shelf goals from a slightly varied
+space (in one of the motion styles, :attr:`SyntheticSpec.styles`) and, optionally, one of reach-and-place demonstrations to shelf goals from a slightly varied
 standing place. Subject seed ``s`` simulates its recordings with seeds ``2 s`` and ``2 s + 1``.
 """
 
@@ -45,11 +45,19 @@ class SyntheticSpec:
         random_seconds: length of the natural random motion (0 for no such recording).
         shelf_goals: reach-and-place demonstrations (0 for none).
         app_version: the watch app release whose calibration the subjects perform.
+        styles: the motion styles of the natural motion
+            (:data:`watchdemo.sim.virtual_session.MOTION_STYLES`); with several, subject seed ``s``
+            moves in ``styles[s % len(styles)]``, so a mixture splits the subjects evenly.
     """
 
     random_seconds: float = 90.0
     shelf_goals: int = 3
     app_version: str = "current"
+    styles: tuple[str, ...] = ("reaching",)
+
+    def style(self, subject_seed: int) -> str:
+        """The motion style of one subject."""
+        return self.styles[subject_seed % len(self.styles)]
 
 
 def subject_seeds(split: str, count: int, seed: int = 0) -> np.ndarray:
@@ -68,7 +76,13 @@ def subject_sessions(subject_seed: int, spec: SyntheticSpec) -> list[VirtualSess
     sessions = []
     if spec.random_seconds > 0:
         sessions.append(
-            make_session(task="random", seconds=spec.random_seconds, seed=2 * subject_seed, app_version=spec.app_version)
+            make_session(
+                task="random",
+                seconds=spec.random_seconds,
+                seed=2 * subject_seed,
+                app_version=spec.app_version,
+                style=spec.style(subject_seed),
+            )
         )
         subject = sessions[0].subject
     else:  # the same subject make_session draws first from this seed

@@ -413,7 +413,7 @@ def level_hold_joints(subject: Subject, rng: np.random.Generator) -> np.ndarray:
         azimuth, elevation = np.radians([rng.normal(10.0, 8.0), rng.normal(-55.0, 6.0)])
         upper_dir = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
         wrist = subject.upper_arm_m * upper_dir + subject.lower_arm_m * forearm
-        if upper_dir @ forearm < 0.5 and not _inside_body(wrist) and wrist[0] > 0.14:
+        if upper_dir @ forearm < 0.5 and not inside_body(wrist) and wrist[0] > 0.14:
             break
     # The upper arm's direction fixes the elbow flexion; its roll follows from the forearm's.
     flexion = np.arccos(np.clip(upper_dir @ forearm, -1.0, 1.0))
@@ -455,9 +455,14 @@ def natural_swivel(wrist: np.ndarray, subject: Subject, rng: np.random.Generator
     smooth function of the hand position, plus the subject's own habit
     (:attr:`Subject.swivel_bias_rad`) and that per-move scatter.
     """
-    x, y, z = np.asarray(wrist) / subject.reach_m
-    typical = 0.5 + 0.7 * max(z + 0.2, 0.0) + 0.35 * max(-y, 0.0) + 0.2 * x
+    typical = typical_swivel(np.asarray(wrist) / subject.reach_m)
     return float(typical + subject.swivel_bias_rad + rng.normal(0.0, SWIVEL_MOVE_STD_RAD))
+
+
+def typical_swivel(wrist_in_reaches: np.ndarray) -> np.ndarray:
+    """The typical swivel angle (radians) for hand positions ``(..., 3)`` in units of the arm's reach."""
+    x, y, z = np.moveaxis(np.asarray(wrist_in_reaches, dtype=float), -1, 0)
+    return 0.5 + 0.7 * np.maximum(z + 0.2, 0.0) + 0.35 * np.maximum(-y, 0.0) + 0.2 * x
 
 
 def natural_twist(wrist: np.ndarray, subject: Subject, rng: np.random.Generator) -> float:
@@ -524,7 +529,7 @@ def random_wrist_target(subject: Subject, rng: np.random.Generator, functional: 
         target = distance * np.array(
             [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
         )
-        if not _inside_body(target):
+        if not inside_body(target):
             return target
 
 
@@ -535,12 +540,12 @@ def _passes_shoulder(start: np.ndarray, end: np.ndarray, radius: float) -> bool:
     return bool(np.linalg.norm(start + along * chord) < radius)
 
 
-def _inside_body(point: np.ndarray) -> bool:
-    """Whether a body-frame point is inside the torso or the head (left shoulder at the origin)."""
-    x, y, z = point
-    in_torso = -0.14 < x < 0.12 and -0.40 < y < 0.02 and z < 0.05
-    in_head = -0.12 < x < 0.14 and -0.29 < y < -0.07 and 0.05 <= z < 0.35
-    return in_torso or in_head
+def inside_body(points: np.ndarray) -> np.ndarray:
+    """Whether body-frame points ``(..., 3)`` are inside the torso or the head (left shoulder at the origin)."""
+    x, y, z = np.moveaxis(np.asarray(points, dtype=float), -1, 0)
+    in_torso = (-0.14 < x) & (x < 0.12) & (-0.40 < y) & (y < 0.02) & (z < 0.05)
+    in_head = (-0.12 < x) & (x < 0.14) & (-0.29 < y) & (y < -0.07) & (0.05 <= z) & (z < 0.35)
+    return in_torso | in_head
 
 
 def add_random_motion(
@@ -573,7 +578,7 @@ def add_random_motion(
         # Hands go around the shoulder, not through it.
         middle *= max(1.0, 0.55 * subject.reach_m / max(np.linalg.norm(middle), 1e-3))
         waypoints = np.array([middle, target])
-        if _inside_body(waypoints[0]):
+        if inside_body(waypoints[0]):
             waypoints = waypoints[1:]
         swivel = natural_swivel(target, subject, rng)
         if in_place or rng.random() < DELIBERATE_TWIST_SHARE:

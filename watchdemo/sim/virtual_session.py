@@ -28,6 +28,7 @@ from watchdemo.record.protocol import (
     IMU_INDEX,
     watch_time_s,
 )
+from watchdemo.sim.postures import COLLECTIONS, add_recorded_posture_motion
 from watchdemo.sim.sensors import (
     MIRROR,
     UNCALIBRATED_FORWARD,
@@ -52,6 +53,8 @@ from watchdemo.sim.virtual_human import (
 #: How many times a virtual person holds the watch level before giving up (the app takes nearly
 #: every first hold; a person at the edge of its gravity threshold needs another).
 MAX_LEVEL_ATTEMPTS = 10
+#: How a virtual person's natural motion can go (see :func:`make_session`).
+MOTION_STYLES = ("reaching", "recorded")
 #: Phase codes of ``truth["phase"]``, by name.
 PHASES = {phase.name.lower(): int(phase) for phase in Phase}
 
@@ -212,6 +215,7 @@ def make_session(
     functional_share: float = FUNCTIONAL_SHARE,
     wrist: str | None = None,
     app_version: str = "current",
+    style: str = "reaching",
 ) -> VirtualSession:
     """Simulate one session.
 
@@ -233,9 +237,15 @@ def make_session(
         app_version: ``"current"``: the app users install today, which streams from the end of its
             level hold; ``"older"``: the older releases, whose stream starts before their two-step
             calibration and carries it from its end on.
+        style: ``task="random"``: how the person moves (:data:`MOTION_STYLES`): ``"reaching"``, the
+            hand to places with the arm following posture rules; ``"recorded"``, postures drawn like
+            those of the people the seed authors recorded (:mod:`watchdemo.sim.postures`; each
+            session takes one of their two collections).
     """
     if wrist not in (None, "left", "right"):
         raise ValueError(f"wrist must be 'left' or 'right', got {wrist!r}")
+    if style not in MOTION_STYLES:
+        raise ValueError(f"style must be one of {', '.join(MOTION_STYLES)}, got {style!r}")
     if app_version not in CONVENTIONS:
         raise ValueError(f"app_version must be one of {', '.join(CONVENTIONS)}, got {app_version!r}")
     rng = np.random.default_rng(seed)
@@ -255,7 +265,9 @@ def make_session(
         stream_start_s = add_level_calibration(builder, rng) if level_hold else 0.0
         if calibrate and not level_hold:
             add_two_step_calibration(builder, rng)
-        if task == "random":
+        if task == "random" and style == "recorded":
+            add_recorded_posture_motion(builder, rng, 60.0 if seconds is None else float(seconds), str(rng.choice(COLLECTIONS)))
+        elif task == "random":
             add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds), functional_share)
         else:
             _add_shelf_task(builder, rng, goals, placement)

@@ -1,0 +1,71 @@
+"""The recorded-postures motion style: the authors' statistics, read right and matched."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+from watchdemo.sim.postures import COLLECTIONS, STATISTICS_FILE, fit_posture_prior, recorded_directions
+from watchdemo.sim.virtual_session import make_session
+
+
+def upper_arm_elevation_deg(elbow: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arcsin(elbow[:, 2] / np.linalg.norm(elbow, axis=1)))
+
+
+def test_the_statistics_file_is_the_authors_both_collections():
+    collections = json.loads(STATISTICS_FILE.read_text())["collections"]
+    assert sorted(collections) == sorted(COLLECTIONS)
+    for stats in collections.values():
+        assert stats["y_targets"][0] == "gt_larm_6drr_cal_1" and stats["y_targets"][6] == "gt_uarm_6drr_cal_1"
+        assert len(stats["yy_m"]) == len(stats["yy_s"]) == 12
+
+
+def test_collection_b_upper_arm_is_posed_as_its_readme_says():
+    """The reference README reads collection B's upper arm as about 20 deg below horizontal and
+    40 deg out to the side: the conversion into our frame must give the same."""
+    upper = recorded_directions("B").upper_mean
+    assert np.degrees(np.arctan2(upper[2], np.hypot(upper[0], upper[1]))) == pytest.approx(-20.0, abs=2.0)
+    assert np.degrees(np.arctan2(upper[1], upper[0])) == pytest.approx(40.0, abs=2.0)
+    with pytest.raises(ValueError, match="unknown collection"):
+        recorded_directions("C")
+
+
+@pytest.mark.parametrize("collection", COLLECTIONS)
+def test_the_prior_has_the_recorded_statistics_over_thousands_of_postures(collection):
+    prior = fit_posture_prior(collection)
+    got, want = prior.statistics().as_dict(), recorded_directions(collection).as_dict()
+    for name in want:
+        np.testing.assert_allclose(got[name], want[name], atol=2e-3, err_msg=name)
+    assert 1.0 / np.sum(prior.weights**2) > 1000  # not a handful of postures carrying all the weight
+
+
+def test_recorded_style_raises_the_arm_and_keeps_it_out_of_the_body():
+    reaching = make_session(task="random", seconds=40, seed=4)
+    recorded = make_session(task="random", seconds=40, seed=4, style="recorded")
+    moving = lambda s: s.truth["phase"] == 7  # noqa: E731
+    low = upper_arm_elevation_deg(reaching.truth["elbow"][moving(reaching)]).mean()
+    high = upper_arm_elevation_deg(recorded.truth["elbow"][moving(recorded)]).mean()
+    assert high > low + 15.0
+    wrist = recorded.truth["wrist"]
+    assert np.all(np.linalg.norm(wrist, axis=1) < recorded.subject.reach_m + 1e-6)
+    # The same subject either way: the style changes only how the person moves.
+    assert recorded.subject.upper_arm_m == reaching.subject.upper_arm_m
+    assert recorded.subject.heading_rad == reaching.subject.heading_rad
+    with pytest.raises(ValueError, match="style must be one of"):
+        make_session(task="random", seconds=5, seed=4, style="dancing")
+
+
+def test_a_mixture_splits_the_subjects_between_the_styles():
+    spec = SyntheticSpec(random_seconds=20, shelf_goals=0, styles=("reaching", "recorded"))
+    seeds = subject_seeds("eval", 4, seed=3)
+    assert [spec.style(int(s)) for s in seeds] == ["reaching", "recorded"] * 2
+    data = synthetic_dataset(seeds, spec, progress=False)
+    elbow, _ = data.positions()
+    per_subject = {int(s): upper_arm_elevation_deg(elbow[data.scored & (data.subject == s)]).mean() for s in seeds}
+    reaching = [per_subject[int(s)] for s in seeds if spec.style(int(s)) == "reaching"]
+    recorded = [per_subject[int(s)] for s in seeds if spec.style(int(s)) == "recorded"]
+    assert min(recorded) > max(reaching)
