@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
-from watchdemo.sim.postures import COLLECTIONS, STATISTICS_FILE, fit_posture_prior, recorded_directions
+from watchdemo.sim.postures import COLLECTIONS, MATCHED, STATISTICS_FILE, fit_posture_prior, recorded_numbers
 from watchdemo.sim.virtual_session import make_session
 
 
@@ -26,21 +26,22 @@ def test_the_statistics_file_is_the_authors_both_collections():
 
 def test_collection_b_upper_arm_is_posed_as_its_readme_says():
     """The reference README reads collection B's upper arm as about 20 deg below horizontal and
-    40 deg out to the side: the conversion into our frame must give the same."""
-    upper = recorded_directions("B").upper_mean
-    assert np.degrees(np.arctan2(upper[2], np.hypot(upper[0], upper[1]))) == pytest.approx(-20.0, abs=2.0)
-    assert np.degrees(np.arctan2(upper[1], upper[0])) == pytest.approx(40.0, abs=2.0)
+    40 deg out to the side (their frame: X right, Y up, Z forward; the bone along -X)."""
+    mean, _ = recorded_numbers("B")
+    x, y, z = -mean[[MATCHED.index(f"gt_uarm_6drr_cal_{i}") for i in (1, 3, 5)]]
+    assert np.degrees(np.arctan2(y, np.hypot(x, z))) == pytest.approx(-20.0, abs=2.0)
+    assert np.degrees(np.arctan2(-x, z)) == pytest.approx(40.0, abs=2.0)
     with pytest.raises(ValueError, match="unknown collection"):
-        recorded_directions("C")
+        recorded_numbers("C")
 
 
 @pytest.mark.parametrize("collection", COLLECTIONS)
 def test_the_prior_has_the_recorded_statistics_over_thousands_of_postures(collection):
     prior = fit_posture_prior(collection)
-    got, want = prior.statistics().as_dict(), recorded_directions(collection).as_dict()
-    for name in want:
-        np.testing.assert_allclose(got[name], want[name], atol=2e-3, err_msg=name)
-    assert 1.0 / np.sum(prior.weights**2) > 1000  # not a handful of postures carrying all the weight
+    (mean, std), (want_mean, want_std) = prior.statistics(), recorded_numbers(collection)
+    np.testing.assert_allclose(mean, want_mean, atol=2e-3)
+    np.testing.assert_allclose(std, want_std, atol=2e-3)
+    assert prior.effective_size() > 1000  # not a handful of postures carrying all the weight
 
 
 def test_recorded_style_raises_the_arm_and_keeps_it_out_of_the_body():

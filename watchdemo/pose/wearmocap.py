@@ -31,6 +31,7 @@ import numpy as np
 from watchdemo.core.errors import UserError, one_line
 from watchdemo.core.files import atomic_path
 from watchdemo.core.rotations import matrix_to_sixd, sixd_to_matrix
+from watchdemo.core.wearmocap_frame import M, S, from_their_sixd, to_their_sixd
 from watchdemo.pose.dataset import PoseDataset
 
 _XYZ = ("x", "y", "z")
@@ -53,28 +54,17 @@ TARGET_COLUMNS: tuple[str, ...] = (
 )
 COLUMNS = INPUT_COLUMNS + TARGET_COLUMNS
 
-#: Their left-handed body axes (X right, Y up, Z forward) expressed in ours: columns of M.
-M = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-#: Their re-expression of the watch's device frame: y and z swapped.
-S = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
 #: Bone axis of their left-arm segments when exporting: -X (the left arm points to -X in a T-pose).
 EXPORT_BONE_P = np.diag([-1.0, 1.0, 1.0])
 #: Left shoulder relative to the hip in their frame, metres, written on export.
 EXPORT_SHOULDER_FROM_HIP = np.array([-0.17, 0.45, 0.0])
 
 
-def to_their_sixd(m: np.ndarray) -> np.ndarray:
-    """The authors' 6-D layout of rotation matrices ``(..., 3, 3)``: the first two columns read row by
-    row, ``[r11, r12, r21, r22, r31, r32]`` (their ``rot_mat_1x9_to_six_drr_1x6``); ours reads them
-    column by column (:func:`watchdemo.core.rotations.matrix_to_sixd`)."""
-    m = np.asarray(m, dtype=float)
-    return m[..., :, :2].reshape(*m.shape[:-2], 6)
-
-
-def from_their_sixd(d: np.ndarray) -> np.ndarray:
-    """Rotation matrices from the authors' 6-D layout (Gram-Schmidt, as :func:`to_their_sixd` reads)."""
-    d = np.asarray(d, dtype=float)
-    return sixd_to_matrix(d[..., [0, 2, 4, 1, 3, 5]])
+def to_their_targets(upper: np.ndarray, lower: np.ndarray) -> np.ndarray:
+    """Our segment rotations ``(N, 3, 3)`` as the authors' 12 targets: forearm then upper arm, their
+    frame, their 6-D layout, their left-arm bone axis (:data:`EXPORT_BONE_P`)."""
+    theirs = lambda m: to_their_sixd(M.T @ m @ EXPORT_BONE_P.T)  # noqa: E731
+    return np.concatenate([theirs(lower), theirs(upper)], axis=-1)
 
 
 def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -174,7 +164,6 @@ def _write_recording(path: Path, data: PoseDataset, rows: slice) -> None:
     dt = features[:, 0]
     clock = np.cumsum(dt) - dt[0]
     watch_t = M.T @ sixd_to_matrix(features[:, 13:19]) @ S.T
-    to_theirs = lambda m: M.T @ m @ EXPORT_BONE_P.T  # noqa: E731
     shoulder = np.broadcast_to(EXPORT_SHOULDER_FROM_HIP, elbow.shape)
     table = np.concatenate(
         [
@@ -183,8 +172,7 @@ def _write_recording(path: Path, data: PoseDataset, rows: slice) -> None:
             features[:, 1:13],
             to_their_sixd(watch_t),
             features[:, 19:20],
-            to_their_sixd(to_theirs(lower)),
-            to_their_sixd(to_theirs(upper)),
+            to_their_targets(upper, lower),
             wrist @ M + shoulder,  # rows: (M.T @ v).T == v @ M
             elbow @ M + shoulder,
             shoulder,

@@ -13,7 +13,7 @@ at the window's last step. Monte Carlo samples keep that dropout on, as their pu
 Their conventions, implemented here from their code:
 
 - inputs: our 20 watch features (:mod:`watchdemo.pose.features`), whose calibrated watch orientation
-  is re-expressed in their frame (:data:`watchdemo.pose.wearmocap.M` and ``S``) and in their 6-D
+  is re-expressed in their frame (:data:`watchdemo.core.wearmocap_frame.M` and ``S``) and in their 6-D
   layout; standardised with their statistics;
 - outputs, de-standardised: forearm then upper-arm orientation in their 6-D layout, in their frame;
 - kinematics: each segment is the bone ``(-length, 0, 0)`` rotated by its orientation, from the
@@ -32,10 +32,10 @@ import torch
 
 from watchdemo.core.errors import UserError
 from watchdemo.core.rotations import matrix_to_quat, quat_to_matrix, sixd_to_matrix
+from watchdemo.core.wearmocap_frame import M, S, from_their_sixd, to_their_sixd
 from watchdemo.pose.calibration import Calibration
 from watchdemo.pose.features import WATCH_FEATURES, session_features, window_indices
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PoseResult, multimodal
-from watchdemo.pose.wearmocap import M, S, from_their_sixd, to_their_sixd
 
 #: The name ``--model`` takes for this model.
 NAME = "wearmocap-2023-12"
@@ -133,10 +133,15 @@ class WearMoCapPredictor:
 
     def _their_inputs(self, features: np.ndarray) -> np.ndarray:
         """Our feature rows as their standardised inputs ``(N, 20)``."""
-        watch = np.array(features[:, : len(WATCH_FEATURES)], dtype=np.float64)
-        theirs = M.T @ sixd_to_matrix(watch[:, _SIXD]) @ S
-        watch[:, _SIXD] = to_their_sixd(theirs)
-        return ((watch - self.input_mean) / self.input_std).astype(np.float32)
+        return ((their_inputs(features) - self.input_mean) / self.input_std).astype(np.float32)
+
+
+def their_inputs(features: np.ndarray) -> np.ndarray:
+    """Our feature rows as the authors' 20 inputs ``(N, 20)``, not standardised: the same watch
+    features, the calibrated watch orientation re-expressed in their frame and 6-D layout."""
+    watch = np.array(features[:, : len(WATCH_FEATURES)], dtype=np.float64)
+    watch[:, _SIXD] = to_their_sixd(M.T @ sixd_to_matrix(watch[:, _SIXD]) @ S)
+    return watch
 
 
 def _pose(values: np.ndarray, upper_len: np.ndarray, lower_len: np.ndarray, return_samples: bool) -> PoseResult:

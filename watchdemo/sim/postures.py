@@ -4,27 +4,34 @@ The project's own natural motion (:func:`watchdemo.sim.virtual_human.add_random_
 ``"reaching"``) sends the hand to places and lets the elbow and forearm follow by posture rules; its
 upper arm hangs about 55 degrees below horizontal on average. The people in the authors'
 motion-capture recordings held their arms far higher. The one public description of how they were
-posed is the target statistics stored with the authors' models (``recorded_postures.json``, both
-collections, unchanged): the mean and standard deviation of each number of each segment's
-calibrated 6-D rotation. A segment's bone direction is the first column of its rotation, negated
-(their left-arm bone axis is ``-X``), so those statistics give the mean and spread of every
-component of the upper arm's and the forearm's direction. The second columns carry the roll about
-the bone in their motion-capture segment frames, a convention of theirs, and are not used.
+posed is the statistics stored with the authors' models (``recorded_statistics.json``, both
+collections, unchanged): the mean and standard deviation of every input and target number.
+Two groups of those numbers fix a posture without any convention of the authors' motion capture:
 
-This style (``"recorded"``) draws postures in that space, in three steps:
+- a segment's bone direction is the first column of its calibrated rotation, negated (their
+  left-arm bone axis is ``-X``): targets 1, 3, 5 of each segment;
+- the forearm's roll shows in the watch's calibrated orientation, which is the device's own frame:
+  inputs ``sw_6drr_cal_2, 4, 6`` are the screen's normal. (``sw_6drr_cal_1, 3, 5``, the device's
+  x axis, run along the forearm, so they say again what the forearm's bone direction says; the
+  two differ a little in the recordings, by how watches and markers sat, and asking for both
+  exactly has no solution.) The targets' second columns carry the roll in their motion-capture
+  segment frames, a convention of theirs, and are not used.
 
-1. Read the recorded direction statistics into our body frame (:func:`recorded_directions`).
+This style (``"recorded"``) draws postures matched to those 9 numbers, in three steps:
+
+1. Read the recorded statistics (:func:`recorded_numbers`).
 2. Weigh a large pool of postures (:func:`posture_pool`: hands anywhere in reach, the elbow by the
-   reaching style's posture rule with a wider scatter) so that the weighted directions have exactly
-   the recorded means and standard deviations and are otherwise as spread as the pool allows: the
-   maximum-entropy distribution under those moments (:func:`fit_posture_prior`, exponential
-   tilting; its dual is a smooth convex problem of 10 numbers that BFGS solves in under a second).
+   reaching style's posture rule with a wider scatter, any forearm twist) so that the weighted
+   numbers have exactly the recorded means and standard deviations and are otherwise as spread as
+   the pool allows: the maximum-entropy distribution under those moments
+   (:func:`fit_posture_prior`, exponential tilting; its dual is a smooth convex problem of 15
+   numbers that BFGS solves in about a second).
 3. Move between drawn postures in joint space with minimum-jerk profiles
    (:func:`add_recorded_posture_motion`): interpolated joint angles, not hand paths, so the style
    differs from the reaching one in how it moves as well as where.
 
-Only the marginal statistics are public, not how the two segments' directions go together. The pool
-keeps the coupling people show (for a hand position, the elbow's height is nearly fixed: see
+Only the marginal statistics are public, not how the segments go together. The pool keeps the
+coupling people show (for a hand position, the elbow's height is nearly fixed: see
 :func:`watchdemo.sim.virtual_human.natural_swivel`). Measured while developing: normal draws per
 segment, normalised and rejected when infeasible, could not be moment-matched (the kept share fell
 under 1% and the fit oscillated); a pool of independent joint angles could, but its segments are
@@ -33,13 +40,11 @@ then unrelated and no model, the authors' included (20 cm), can tell the upper a
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
 from pathlib import Path
 
 import numpy as np
-
 from scipy.optimize import minimize
 from scipy.special import logsumexp, softmax
 
@@ -52,101 +57,84 @@ from watchdemo.core.kinematics import (
     swivel_ik,
 )
 from watchdemo.core.rotations import rot_y
-from watchdemo.sim.virtual_human import (
-    DELIBERATE_TWIST_SHARE,
-    MotionBuilder,
-    Phase,
-    deliberate_twist,
-    inside_body,
-    natural_twist,
-    typical_swivel,
-)
+from watchdemo.core.wearmocap_frame import M, S, to_their_sixd
+from watchdemo.sim.virtual_human import NOMINAL_MOUNT, MotionBuilder, Phase, inside_body, typical_swivel
 
-#: The authors' target statistics of both collections, as stored with their models.
-STATISTICS_FILE = Path(__file__).with_name("recorded_postures.json")
+#: The authors' input and target statistics of both collections, as stored with their models.
+STATISTICS_FILE = Path(__file__).with_name("recorded_statistics.json")
 #: The authors' collections in that file: B (68 recordings, with their 2023-12 model), A (28, 2024-06).
 COLLECTIONS = ("A", "B")
-#: Their left-handed body axes (X right, Y up, Z forward) in ours (x forward, y left, z up).
-THEIR_AXES = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+#: The numbers the style matches, in the order of :func:`posture_numbers`.
+MATCHED = (
+    *(f"gt_uarm_6drr_cal_{i}" for i in (1, 3, 5)),
+    *(f"gt_larm_6drr_cal_{i}" for i in (1, 3, 5)),
+    *(f"sw_6drr_cal_{i}" for i in (2, 4, 6)),
+)
+#: Which of them also have their second moment matched: all but one component of each unit vector
+#: (the squares of a unit vector's components sum to 1, so the last one follows).
+SQUARED = (0, 1, 3, 4, 6, 7)
 #: Arm lengths of the posture pool (a typical adult; each subject moves with their own).
 TYPICAL_LENGTHS_M = (0.30, 0.25)
 #: Postures in the pool before those an arm cannot take are dropped.
 POOL_SIZE = 200_000
 #: Scatter of the pool's elbows about the posture rule's. The rule's own (the reaching style's
 #: 5-degree per-move scatter and 6-degree habit) cannot give the recorded statistics: tilted to
-#: them, the pool's weight sits on 46-95 postures; with 20 degrees, on 3,500-4,000 (effective sample
+#: them, the pool's weight sits on 46-95 postures; with 20 degrees, on thousands (effective sample
 #: size, measured while developing). The recordings' people swing their elbows more than the rule.
 POOL_SWIVEL_STD_DEG = 20.0
+#: How much longer than a reach of the same distance each collection's people take over a move:
+#: collection B moved far more calmly than A (its watches' gyro spread 0.8-1.3 rad/s against
+#: 1.4-1.8, linear acceleration 1.1-1.2 m/s^2 against 2.3-2.8). Chosen among 1.0-1.6 for the
+#: least squared log-ratio of those six spreads to the recorded ones, on subjects of seeds of their
+#: own (1000-1005, not a pose split): A 1.0, B 1.5 (B at 1.5: gyro 0.92/0.88/1.24 rad/s, linear
+#: acceleration 1.17/1.32/1.21 m/s^2).
+MOVE_TIME_SCALE = {"A": 1.0, "B": 1.5}
 
 
-@dataclasses.dataclass(frozen=True)
-class DirectionStatistics:
-    """Per-component mean and standard deviation of the unit bone directions, body frame."""
-
-    upper_mean: np.ndarray
-    upper_std: np.ndarray
-    lower_mean: np.ndarray
-    lower_std: np.ndarray
-
-    def as_dict(self) -> dict[str, list[float]]:
-        return {name: np.round(value, 4).tolist() for name, value in dataclasses.asdict(self).items()}
-
-
-def recorded_directions(collection: str) -> DirectionStatistics:
-    """Step 1: the bone-direction statistics of one of the authors' collections (``"A"`` or ``"B"``)."""
+def recorded_numbers(collection: str) -> tuple[np.ndarray, np.ndarray]:
+    """Step 1: the recorded mean and standard deviation of each :data:`MATCHED` number."""
     collections = json.loads(STATISTICS_FILE.read_text())["collections"]
     if collection not in collections:
         raise ValueError(f"unknown collection {collection!r}; choose one of {', '.join(collections)}")
     stats = collections[collection]
-    mean, std = np.asarray(stats["yy_m"]), np.asarray(stats["yy_s"])
-    first_column = [0, 2, 4]  # r11, r21, r31 of the authors' row-by-row 6-D layout
-    lower, upper = first_column, [6 + i for i in first_column]  # forearm targets come first
-    return DirectionStatistics(
-        upper_mean=THEIR_AXES @ -mean[upper],
-        upper_std=np.abs(THEIR_AXES) @ std[upper],
-        lower_mean=THEIR_AXES @ -mean[lower],
-        lower_std=np.abs(THEIR_AXES) @ std[lower],
-    )
+    names = stats["x_inputs"] + stats["y_targets"]
+    mean, std = (dict(zip(names, stats[a] + stats[b])) for a, b in (("xx_m", "yy_m"), ("xx_s", "yy_s")))
+    return np.array([mean[n] for n in MATCHED]), np.array([std[n] for n in MATCHED])
 
 
-def bone_directions(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit upper-arm and forearm directions ``(..., 3)`` of joint angles ``(..., 5)``."""
+def posture_numbers(joints: np.ndarray) -> np.ndarray:
+    """The :data:`MATCHED` numbers of postures ``(..., 5)``, in the authors' frame and layout.
+
+    The bone directions as their targets hold them (``-X`` along the bone, so the first column is
+    minus the direction); the screen normal of a nominally worn watch as their inputs hold it.
+    """
     rotations = joint_rotations(joints)
-    return rotations.upper[..., :, 0], rotations.lower[..., :, 0]
+    bone_columns = [-(M.T @ r[..., :, 0:1])[..., 0] for r in (rotations.upper, rotations.lower)]
+    watch = to_their_sixd(M.T @ rotations.lower @ NOMINAL_MOUNT @ S)[..., 1::2]
+    return np.concatenate([*bone_columns, watch], axis=-1)
 
 
-def _moment_features(upper: np.ndarray, lower: np.ndarray) -> np.ndarray:
-    """What the tilt matches: the components and their squares (one square per unit vector is
-    fixed by the other two, so it is left out)."""
-    return np.concatenate([upper, lower, upper[..., :2] ** 2, lower[..., :2] ** 2], axis=-1)
+def _moment_features(numbers: np.ndarray) -> np.ndarray:
+    return np.concatenate([numbers, numbers[..., SQUARED] ** 2], axis=-1)
 
 
-@dataclasses.dataclass(frozen=True)
-class PosturePrior:
-    """A pool of feasible postures (joint angles, twist 0) and the probability of each."""
-
-    joints: np.ndarray
-    weights: np.ndarray
-
-    def sample(self, rng: np.random.Generator) -> np.ndarray:
-        """The joint angles of one drawn posture (twist 0)."""
-        return self.joints[rng.choice(len(self.joints), p=self.weights)]
-
-    def statistics(self) -> DirectionStatistics:
-        """The weighted pool's direction statistics (what :func:`fit_posture_prior` matched)."""
-        upper, lower = bone_directions(self.joints)
-        mean = lambda v: self.weights @ v  # noqa: E731
-        std = lambda v: np.sqrt(self.weights @ (v - mean(v)) ** 2)  # noqa: E731
-        return DirectionStatistics(mean(upper), std(upper), mean(lower), std(lower))
+def arm_rotations(upper_dir: np.ndarray, lower_dir: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Segment rotations (twist 0) of bone directions ``(..., 3)``: the upper arm's roll puts the
+    forearm in its x-z plane, as the joint angles do."""
+    upper_dir = upper_dir / np.linalg.norm(upper_dir, axis=-1, keepdims=True)
+    lower_dir = lower_dir / np.linalg.norm(lower_dir, axis=-1, keepdims=True)
+    flexion = np.arccos(np.clip((upper_dir * lower_dir).sum(-1), -1.0, 1.0))
+    upper = segment_rotation(upper_dir, lower_dir)
+    return upper, upper @ rot_y(-flexion)
 
 
 def posture_pool(rng: np.random.Generator, size: int = POOL_SIZE) -> np.ndarray:
-    """Joint angles (twist 0) of postures people take: hands anywhere in reach, elbows by the rule.
+    """Joint angles of postures an arm can take: hands anywhere in reach, elbows by the rule.
 
     Hand positions uniform in the reachable volume from across the chest to out to the left; the
-    elbow by the reaching style's posture rule (:func:`watchdemo.sim.virtual_human.natural_swivel`'s
-    typical swivel) with :data:`POOL_SWIVEL_STD_DEG` of scatter; kept when the joints are within
-    their limits and the hand is outside the body.
+    elbow by the reaching style's posture rule (:func:`watchdemo.sim.virtual_human.typical_swivel`)
+    with :data:`POOL_SWIVEL_STD_DEG` of scatter; any forearm twist within the joint's range; kept
+    when the joints are within their limits and the hand is outside the body.
     """
     upper_len, lower_len = TYPICAL_LENGTHS_M
     reach = upper_len + lower_len
@@ -158,17 +146,30 @@ def posture_pool(rng: np.random.Generator, size: int = POOL_SIZE) -> np.ndarray:
     swivel = typical_swivel(wrist / reach) + rng.normal(0.0, np.radians(POOL_SWIVEL_STD_DEG), size)
     elbow = swivel_ik(wrist, upper_len, lower_len, swivel)
     joints = joints_from_rotations(*arm_rotations(elbow, wrist - elbow))
-    within = np.all((joints[:, :4] >= JOINT_LIMITS[:4, 0]) & (joints[:, :4] <= JOINT_LIMITS[:4, 1]), axis=-1)
+    joints[:, 4] = rng.uniform(*JOINT_LIMITS[4], size)
+    within = np.all((joints >= JOINT_LIMITS[:, 0]) & (joints <= JOINT_LIMITS[:, 1]), axis=-1)
     return joints[within & ~inside_body(wrist)]
 
 
-def arm_rotations(upper_dir: np.ndarray, lower_dir: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Segment rotations (twist 0) of bone directions ``(..., 3)``: the upper arm's roll puts the forearm in its x-z plane."""
-    upper_dir = upper_dir / np.linalg.norm(upper_dir, axis=-1, keepdims=True)
-    lower_dir = lower_dir / np.linalg.norm(lower_dir, axis=-1, keepdims=True)
-    flexion = np.arccos(np.clip((upper_dir * lower_dir).sum(-1), -1.0, 1.0))
-    upper = segment_rotation(upper_dir, lower_dir)
-    return upper, upper @ rot_y(-flexion)
+class PosturePrior:
+    """A pool of postures (joint angles) and the probability of each."""
+
+    def __init__(self, joints: np.ndarray, weights: np.ndarray):
+        self.joints, self.weights = joints, weights
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        """The joint angles of one drawn posture."""
+        return self.joints[rng.choice(len(self.joints), p=self.weights)].copy()
+
+    def statistics(self) -> tuple[np.ndarray, np.ndarray]:
+        """The weighted pool's mean and standard deviation of each :data:`MATCHED` number."""
+        numbers = posture_numbers(self.joints)
+        mean = self.weights @ numbers
+        return mean, np.sqrt(self.weights @ (numbers - mean) ** 2)
+
+    def effective_size(self) -> float:
+        """How many equally weighted postures the weights are worth (Kish's effective sample size)."""
+        return float(1.0 / np.sum(self.weights**2))
 
 
 @functools.cache
@@ -178,11 +179,10 @@ def fit_posture_prior(collection: str) -> PosturePrior:
     The pool is the same every time (its own seed), so the prior is deterministic.
     """
     joints = posture_pool(np.random.default_rng(0))
-    features = _moment_features(*bone_directions(joints))
-    s = recorded_directions(collection)
-    target = _moment_features(s.upper_mean, s.lower_mean)
-    target[6:8] += s.upper_std[:2] ** 2  # E[v^2] = mean^2 + std^2
-    target[8:10] += s.lower_std[:2] ** 2
+    features = _moment_features(posture_numbers(joints))
+    mean, std = recorded_numbers(collection)
+    target = _moment_features(mean)
+    target[len(mean):] += std[list(SQUARED)] ** 2  # E[v^2] = mean^2 + std^2
 
     def dual(tilt: np.ndarray) -> tuple[float, np.ndarray]:
         logits = features @ tilt
@@ -198,26 +198,22 @@ def add_recorded_posture_motion(builder: MotionBuilder, rng: np.random.Generator
     """Step 3: move for ``seconds`` between postures drawn like ``collection``'s, in joint space.
 
     Each move goes to a fresh posture of the fitted prior with a minimum-jerk profile over the joint
-    angles, taking as long as a reach of the same hand distance would; the forearm twist is the
-    natural one for the new hand position or, as often as in the reaching style, a deliberate turn.
-    Moves whose interpolated path would take the hand through the body are drawn again. Some moves
-    end in a pause.
+    angles, taking as long as a reach of the same hand distance would, times the collection's
+    :data:`MOVE_TIME_SCALE`. Moves whose interpolated path
+    would take the hand through the body are drawn again. Some moves end in a pause.
     """
     prior, subject, elapsed = fit_posture_prior(collection), builder.subject, 0.0
     lengths = (subject.upper_arm_m, subject.lower_arm_m)
     progress = np.linspace(0.0, 1.0, 9)[:, None]
     while elapsed < seconds:
-        target = prior.sample(rng).copy()
-        upper_dir, lower_dir = bone_directions(target)
-        wrist = upper_dir * lengths[0] + lower_dir * lengths[1]
-        target[4] = deliberate_twist(rng) if rng.random() < DELIBERATE_TWIST_SHARE else natural_twist(wrist, subject, rng)
-        target = np.unwrap(np.vstack([builder.joints, target]), axis=0)[1]  # the short way round
+        target = np.unwrap(np.vstack([builder.joints, prior.sample(rng)]), axis=0)[1]  # the short way round
         path = joint_rotations(builder.joints + progress * (target - builder.joints))
         hand = arm_positions(path.upper, path.lower, *lengths)[1]
         if inside_body(hand).any():
             continue
         distance = np.linalg.norm(hand[-1] - hand[0])
         duration = float(np.clip((0.15 + distance / rng.uniform(0.6, 1.2)) / subject.speed, 0.25, 2.0))
+        duration *= MOVE_TIME_SCALE[collection]
         builder.move_joints(target, duration, Phase.RANDOM)
         elapsed += duration
         if rng.random() < 0.2:
