@@ -3,8 +3,9 @@
     .venv/bin/python experiments/train_default_pose.py [--out PATH] [--subjects N] [--minutes M]
 
 Virtual subjects from the ``train`` seed range (see :mod:`watchdemo.pose.synthetic`), early stopping
-on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion and, apart,
-reach-and-place demos to shelf goals; writes
+on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion (in the
+reaching style and, apart, in the recorded-postures style) and reach-and-place demos to shelf
+goals; ``--styles`` picks the training subjects' motion styles (a mixture splits them evenly); writes
 ``experiments/results/default_pose.json`` with the settings, the training history and the figures.
 Then ``experiments/calibrate_spread.py --write`` fits the model's spread scale on validation subjects.
 """
@@ -47,10 +48,14 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=None, help="optional time budget (makes the result depend on the CPU)")
     parser.add_argument("--rows-per-epoch", type=int, default=200_000)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--styles", nargs="+", default=["reaching"],
+                        help="motion styles of the training subjects' natural motion (default: reaching)")
+    parser.add_argument("--results", type=Path, default=ROOT / "experiments" / "results" / "default_pose.json",
+                        help="where to write the figures")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
-    spec = SyntheticSpec(shelf_goals=args.shelf_goals)
+    spec = SyntheticSpec(shelf_goals=args.shelf_goals, styles=tuple(args.styles))
     train = synthetic_dataset(subject_seeds("train", args.subjects), spec)
     val = synthetic_dataset(subject_seeds("val", args.val_subjects), spec)
     training = TrainingConfig(
@@ -65,6 +70,7 @@ def main() -> None:
         "name": "default",
         "trained_by": "experiments/train_default_pose.py",
         "train_subject_seeds": [0, args.subjects - 1],
+        "train_styles": list(args.styles),
         "train_rows": len(train),
         "best_epoch": result.best_epoch,
         "training_seconds": round(result.seconds, 1),
@@ -78,6 +84,7 @@ def main() -> None:
     report = evaluate(predictor, test, mc_samples=30)
     eval_seconds = time.monotonic() - started
     shelf = evaluate(predictor, synthetic_dataset(test_seeds, SyntheticSpec(random_seconds=0, shelf_goals=6)), mc_samples=30)
+    recorded = evaluate(predictor, synthetic_dataset(test_seeds, SyntheticSpec(shelf_goals=0, styles=("recorded",))), mc_samples=30)
     summary = {
         "model": str(args.out.relative_to(ROOT)) if args.out.is_relative_to(ROOT) else str(args.out),
         "config": dataclasses.asdict(MODEL),
@@ -85,14 +92,15 @@ def main() -> None:
         **metadata,
         "eval": report["overall"],
         "eval_shelf_demos": shelf["overall"],
+        "eval_recorded_style": recorded["overall"],
         "eval_mc_samples": 30,
         "eval_seconds": round(eval_seconds, 1),
         "history": result.history,
     }
-    out = ROOT / "experiments" / "results" / "default_pose.json"
-    out.write_text(json.dumps(summary, indent=1))
+    args.results.write_text(json.dumps(summary, indent=1))
     print("natural motion:", json.dumps(report["overall"]))
     print("shelf demos:", json.dumps(shelf["overall"]))
+    print("recorded style:", json.dumps(recorded["overall"]))
 
 
 if __name__ == "__main__":
