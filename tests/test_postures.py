@@ -70,3 +70,17 @@ def test_a_mixture_splits_the_subjects_between_the_styles():
     reaching = [per_subject[int(s)] for s in seeds if spec.style(int(s)) == "reaching"]
     recorded = [per_subject[int(s)] for s in seeds if spec.style(int(s)) == "recorded"]
     assert min(recorded) > max(reaching)
+
+
+def test_watch_streams_the_recorded_style_and_refuses_an_unknown_one(free_udp_port, tmp_path):
+    from watchdemo.cli import main
+
+    truth = tmp_path / "truth.npz"
+    args = ["watch", "--quiet", "--to", f"127.0.0.1:{free_udp_port}", "--seconds", "2", "--speed", "20", "--seed", "4"]
+    assert main([*args, "--style", "recorded", "--truth", str(truth)]) == 0
+    streamed = np.load(truth)["elbow"]
+    same = make_session(task="random", seconds=2, seed=4, style="recorded").truth["elbow"]
+    np.testing.assert_allclose(streamed, same)
+    reaching = make_session(task="random", seconds=2, seed=4).truth["elbow"]
+    assert reaching.shape != streamed.shape or not np.allclose(reaching, streamed)
+    assert main([*args, "--style", "dancing"]) == 2

@@ -77,6 +77,9 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seconds", type=positive, default=None, metavar="SEC",
                         help="length of the random motion (default: 60); a shelf task's length follows its goals")
     parser.add_argument("--seed", type=int, default=0, help="seed of the simulated person and motion (default: %(default)s)")
+    parser.add_argument("--style", default="reaching",
+                        help="how the random motion goes: the hand to places (reaching), or postures drawn like the seed "
+                             "authors' recorded people (recorded) (default: %(default)s)")
     parser.add_argument("--wrist", choices=("left", "right"), default="left",
                         help="the wrist the simulated person wears the watch on (default: %(default)s; the pose "
                              "model refuses the right)")
@@ -130,9 +133,11 @@ def _watch_goals(args: argparse.Namespace):
 
 
 def _watch(args: argparse.Namespace) -> int:
-    from watchdemo.sim.virtual_session import make_session
+    from watchdemo.sim.virtual_session import MOTION_STYLES, make_session
     from watchdemo.sim.virtual_watch import resolve_udp, stream_session
 
+    if args.style not in MOTION_STYLES:
+        raise UserError(f"unknown --style {args.style}: choose from {', '.join(MOTION_STYLES)}")
     goals = _watch_goals(args)
     if args.truth is not None and not args.truth.parent.is_dir():
         raise UserError(f"cannot write {args.truth}: directory {args.truth.parent} does not exist")
@@ -145,6 +150,7 @@ def _watch(args: argparse.Namespace) -> int:
         seed=args.seed,
         wrist=args.wrist,
         app_version=args.app_version,
+        style=args.style,
     )
     if args.truth is not None:
         session.save_truth(args.truth)
