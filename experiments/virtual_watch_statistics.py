@@ -81,10 +81,12 @@ def main() -> None:
         virtual[style] = {n: (float(m), float(s)) for n, m, s in zip(names, values.mean(0), values.std(0))}
         heading_errors[style] = {"mean_abs": float(np.mean(np.abs(headings))), "max_abs": float(np.max(np.abs(headings)))}
 
-    def off(style: str, collection: str, subset) -> float:
-        """Mean over numbers of |virtual mean - recorded mean| / recorded std."""
-        return float(np.mean([abs(virtual[style][n][0] - recorded[collection][n][0]) / recorded[collection][n][1]
-                              for n in subset if n in recorded[collection]]))
+    def off(style: str, collection: str, subset) -> tuple[float, float]:
+        """Over the numbers: mean |virtual mean - recorded mean| / recorded std, and mean
+        |ln(virtual std / recorded std)|."""
+        pairs = [(virtual[style][n], recorded[collection][n]) for n in subset if n in recorded[collection]]
+        return (float(np.mean([abs(v[0] - r[0]) / r[1] for v, r in pairs])),
+                float(np.mean([abs(np.log(v[1] / r[1])) for v, r in pairs])))
 
     groups = {
         "fitted": sorted(FITTED),
@@ -98,11 +100,12 @@ def main() -> None:
         cells = [recorded[c].get(n) for c in recorded] + [virtual[s][n] for s in MOTION_STYLES]
         mark = " (fitted)" if n in FITTED else ""
         lines.append(f"| `{n}`{mark} | " + " | ".join("—" if c is None else f"{c[0]:.3f} ± {c[1]:.3f}" for c in cells) + " |")
-    lines += ["", "Mean over the numbers of |virtual mean − recorded mean| / recorded std:", "",
+    lines += ["", "Over the numbers of each group: mean |virtual mean − recorded mean| / recorded std, and mean",
+              "|ln(virtual std / recorded std)| (0.10 is a spread 10% off):", "",
               "| style | collection | " + " | ".join(groups) + " |", "|---|---|" + "---|" * len(groups)]
     for style in MOTION_STYLES:
         for c in recorded:
-            lines.append(f"| {style} | {c} | " + " | ".join(f"{summary[style][c][g]:.2f}" for g in groups) + " |")
+            lines.append(f"| {style} | {c} | " + " | ".join("{:.2f}, {:.2f}".format(*summary[style][c][g]) for g in groups) + " |")
     command = f"experiments/virtual_watch_statistics.py --subjects {args.subjects} --seconds {args.seconds:g} --seed {args.seed}"
     table = "\n".join(lines)
     print(table)

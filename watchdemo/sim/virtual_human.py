@@ -240,6 +240,19 @@ class MotionBuilder:
         joints = np.unwrap(np.vstack([self.joints[None], joints]), axis=0)[1:]
         self._append(joints, phase, demo)
 
+    def oscillate(self, amplitude: np.ndarray, frequency_hz: float, seconds: float, phase: Phase,
+                  lag_rad: np.ndarray | None = None, ramp_s: float = 0.3) -> None:
+        """Swing the joints about where they are: ``amplitude`` (radians per joint) times a sine of
+        ``frequency_hz`` (each joint ``lag_rad`` behind), faded in and out over ``ramp_s``, so the
+        motion starts and ends at rest where it began."""
+        n = max(int(seconds * MOTION_RATE_HZ), 2)
+        t = np.arange(1, n + 1) / MOTION_RATE_HZ
+        envelope = np.clip(np.minimum(t, seconds - t) / ramp_s, 0.0, 1.0)
+        envelope = minimum_jerk(envelope)[:, None]
+        lag = np.zeros(5) if lag_rad is None else np.asarray(lag_rad)
+        swing = np.sin(2 * np.pi * frequency_hz * t[:, None] - lag)
+        self._append(self.joints + envelope * np.asarray(amplitude) * swing, phase, -1)
+
     def wrist_position(self) -> np.ndarray:
         """Current wrist position, body frame."""
         rot = joint_rotations(self.joints)

@@ -29,6 +29,7 @@ from watchdemo.record.protocol import (
     watch_time_s,
 )
 from watchdemo.sim.postures import COLLECTIONS, add_recorded_posture_motion
+from watchdemo.sim.rhythms import add_rhythmic_motion
 from watchdemo.sim.sensors import (
     MIRROR,
     UNCALIBRATED_FORWARD,
@@ -54,7 +55,7 @@ from watchdemo.sim.virtual_human import (
 #: every first hold; a person at the edge of its gravity threshold needs another).
 MAX_LEVEL_ATTEMPTS = 10
 #: How a virtual person's natural motion can go (see :func:`make_session`).
-MOTION_STYLES = ("reaching", "recorded")
+MOTION_STYLES = ("reaching", "recorded", "rhythmic")
 #: Phase codes of ``truth["phase"]``, by name.
 PHASES = {phase.name.lower(): int(phase) for phase in Phase}
 
@@ -240,7 +241,8 @@ def make_session(
         style: ``task="random"``: how the person moves (:data:`MOTION_STYLES`): ``"reaching"``, the
             hand to places with the arm following posture rules; ``"recorded"``, postures drawn like
             those of the people the seed authors recorded (:mod:`watchdemo.sim.postures`; each
-            session takes one of their two collections).
+            session takes one of their two collections); ``"rhythmic"``, reaches to working places
+            and rhythmic bouts there (waving, wiping, stirring, hammering: :mod:`watchdemo.sim.rhythms`).
     """
     if wrist not in (None, "left", "right"):
         raise ValueError(f"wrist must be 'left' or 'right', got {wrist!r}")
@@ -267,6 +269,8 @@ def make_session(
             add_two_step_calibration(builder, rng)
         if task == "random" and style == "recorded":
             add_recorded_posture_motion(builder, rng, 60.0 if seconds is None else float(seconds), str(rng.choice(COLLECTIONS)))
+        elif task == "random" and style == "rhythmic":
+            add_rhythmic_motion(builder, rng, 60.0 if seconds is None else float(seconds))
         elif task == "random":
             add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds), functional_share)
         else:

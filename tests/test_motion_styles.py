@@ -1,4 +1,5 @@
-"""The recorded-postures motion style: the authors' statistics, read right and matched."""
+"""The motion styles beside reaching: recorded postures (the authors' statistics, read right and
+matched) and rhythmic bouts."""
 
 from __future__ import annotations
 
@@ -84,3 +85,27 @@ def test_watch_streams_the_recorded_style_and_refuses_an_unknown_one(free_udp_po
     reaching = make_session(task="random", seconds=2, seed=4).truth["elbow"]
     assert reaching.shape != streamed.shape or not np.allclose(reaching, streamed)
     assert main([*args, "--style", "dancing"]) == 2
+
+
+def gyro_band_share(session, low_hz: float, high_hz: float) -> float:
+    """The share of the watch's turning (gyro power over 0.05 Hz up to ``high_hz``) above ``low_hz``."""
+    moving = session.truth["phase"] == 7
+    gyro = session.fields[moving][:, 10:13].astype(float)
+    t = session.send_time_s[moving]
+    power = np.abs(np.fft.rfft(gyro - gyro.mean(0), axis=0)) ** 2
+    frequency = np.fft.rfftfreq(len(gyro), (t[-1] - t[0]) / (len(t) - 1))
+    band = (frequency > 0.05) & (frequency <= high_hz)
+    return float(power[band & (frequency >= low_hz)].sum() / power[band].sum())
+
+
+def test_rhythmic_style_swings_the_watch_at_the_rhythms_pace():
+    from watchdemo.sim.rhythms import RHYTHMS
+
+    low = min(r.frequency_hz[0] for r in RHYTHMS.values())
+    high = max(r.frequency_hz[1] for r in RHYTHMS.values())
+    rhythmic = make_session(task="random", seconds=60, seed=6, style="rhythmic")
+    reaching = make_session(task="random", seconds=60, seed=6)
+    # Rhythms put most of the watch's turning into their band; the reaching style's moves do not
+    # (measured: 0.91 against 0.41).
+    assert gyro_band_share(rhythmic, low, high) > 0.8 > 0.6 > gyro_band_share(reaching, low, high)
+    assert np.all(np.linalg.norm(rhythmic.truth["wrist"], axis=1) < rhythmic.subject.reach_m + 1e-6)
