@@ -75,6 +75,8 @@ def main() -> None:
     parser.add_argument("--subjects", type=int, default=12, help="held-out eval subjects reported on")
     parser.add_argument("--model", type=Path, default=DEFAULT)
     parser.add_argument("--mc-samples", type=int, default=30)
+    parser.add_argument("--styles", nargs="+", default=["reaching"],
+                        help="motion styles of the validation and eval subjects: those the model was trained on")
     parser.add_argument("--write", action="store_true", help="store the adaptive spread in the model file")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "calibrate_spread.json")
     args = parser.parse_args()
@@ -83,7 +85,7 @@ def main() -> None:
     model, metadata = PoseModel.load(args.model)
     metadata = {key: value for key, value in metadata.items() if key not in SPREAD_KEYS}
     raw = PosePredictor(model, metadata)
-    spec = SyntheticSpec(random_seconds=60, shelf_goals=6)
+    spec = SyntheticSpec(random_seconds=60, shelf_goals=6, styles=tuple(args.styles))
     seeds = subject_seeds("val", args.fit_subjects + args.calibration_subjects)
     fit_seeds, calibration_seeds = seeds[: args.fit_subjects], seeds[args.fit_subjects :]
     val = synthetic_dataset(seeds, spec, progress=False)
@@ -97,7 +99,8 @@ def main() -> None:
     test = synthetic_dataset(subject_seeds("eval", args.subjects, seed=4), spec, progress=False)
     result = {
         "command": f"experiments/calibrate_spread.py --fit-subjects {args.fit_subjects} --calibration-subjects "
-        f"{args.calibration_subjects} --subjects {args.subjects}" + (" --write" if args.write else ""),
+        f"{args.calibration_subjects} --subjects {args.subjects} --styles {' '.join(args.styles)}"
+        + (" --write" if args.write else ""),
         "difficulty_fitted_on": "val subjects " + seed_range(fit_seeds),
         "scale_fitted_on": "val subjects " + seed_range(calibration_seeds),
         "held_out": f"eval subjects, draw 4 ({seed_range(subject_seeds('eval', args.subjects, seed=4))})",
