@@ -82,9 +82,13 @@ def test_run_again_in_place_replaces_the_pose_channels(recorded, tmp_path):
 
 
 def test_eval_prints_metrics_as_json_last_and_writes_a_histogram(tmp_path, capsys):
-    args = ["pose", "eval", "--subjects", "1", "--seconds", "10", "--seed", "3", "--mc-samples", "5"]
+    # Enough samples that the figures hold (with 1 subject, 10 s and 5 samples the 90% region's
+    # coverage ranged 0.58-0.82 between runs; with these, 0.91-0.92).
+    args = ["pose", "eval", "--subjects", "2", "--seconds", "20", "--seed", "3", "--mc-samples", "30"]
     assert main(args + ["--json", "--plots", str(tmp_path)]) == 0
     metrics = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert main(args + ["--json"]) == 0  # seeded: the same command, the same figures
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == metrics
     for key in ("wrist_mean_cm", "elbow_mean_cm", "combined_mean_cm", "wrist_median_cm", "elbow_median_cm",
                 "wrist_rmse_cm", "elbow_rmse_cm", "n_samples"):
         assert key in metrics

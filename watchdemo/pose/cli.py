@@ -223,6 +223,9 @@ def _eval(args: argparse.Namespace) -> int:
     from watchdemo.pose.inference import PosePredictor
 
     _threads(args)
+    import torch
+
+    torch.manual_seed(args.seed)  # the MC-dropout samples too: the same command gives the same figures
     predictor = PosePredictor.load(args.model)
     if args.data == "csv":
         from watchdemo.pose.wearmocap import import_csv_files
