@@ -36,6 +36,11 @@ coupling people show (for a hand position, the elbow's height is nearly fixed: s
 segment, normalised and rejected when infeasible, could not be moment-matched (the kept share fell
 under 1% and the fit oscillated); a pool of independent joint angles could, but its segments are
 then unrelated and no model, the authors' included (20 cm), can tell the upper arm from the watch.
+
+Measured on held-out subjects (``experiments/wearmocap_model.py``, ``experiments/motion_styles.py``):
+the authors' real-data model places this style's arms within 15.5 cm (a constant guess: 25.4), where
+it scores 24.6 cm on the reaching style; the 8 roll numbers it was not fitted to come within
+0.16-0.22 of the recorded spread of the recordings' means (reaching: 0.46-0.65).
 """
 
 from __future__ import annotations
