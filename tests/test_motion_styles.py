@@ -10,6 +10,7 @@ import pytest
 
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 from watchdemo.sim.postures import COLLECTIONS, MATCHED, STATISTICS_FILE, fit_posture_prior, recorded_numbers
+from watchdemo.sim.virtual_human import inside_body
 from watchdemo.sim.virtual_session import make_session
 
 
@@ -46,14 +47,15 @@ def test_the_prior_has_the_recorded_statistics_over_thousands_of_postures(collec
 
 
 def test_recorded_style_raises_the_arm_and_keeps_it_out_of_the_body():
-    reaching = make_session(task="random", seconds=40, seed=4)
-    recorded = make_session(task="random", seconds=40, seed=4, style="recorded")
+    reaching = make_session(task="random", seconds=60, seed=4)
+    recorded = make_session(task="random", seconds=60, seed=4, style="recorded")
     moving = lambda s: s.truth["phase"] == 7  # noqa: E731
     low = upper_arm_elevation_deg(reaching.truth["elbow"][moving(reaching)]).mean()
     high = upper_arm_elevation_deg(recorded.truth["elbow"][moving(recorded)]).mean()
     assert high > low + 15.0
-    wrist = recorded.truth["wrist"]
-    assert np.all(np.linalg.norm(wrist, axis=1) < recorded.subject.reach_m + 1e-6)
+    # Moves through the body are drawn again (without that check this session's hand passes
+    # through the torso for 14 datagrams).
+    assert not inside_body(recorded.truth["wrist"]).any()
     # The same subject either way: the style changes only how the person moves.
     assert recorded.subject.upper_arm_m == reaching.subject.upper_arm_m
     assert recorded.subject.heading_rad == reaching.subject.heading_rad
@@ -108,4 +110,14 @@ def test_rhythmic_style_swings_the_watch_at_the_rhythms_pace():
     # Rhythms put most of the watch's turning into their band; the reaching style's moves do not
     # (measured: 0.91 against 0.41).
     assert gyro_band_share(rhythmic, low, high) > 0.8 > 0.6 > gyro_band_share(reaching, low, high)
-    assert np.all(np.linalg.norm(rhythmic.truth["wrist"], axis=1) < rhythmic.subject.reach_m + 1e-6)
+    assert not inside_body(rhythmic.truth["wrist"]).any()
+
+
+def test_a_rhythm_that_would_swing_the_hand_through_the_body_does_not_fit():
+    from watchdemo.sim.rhythms import _fits
+
+    across_the_chest = np.radians([-30.0, -60.0, 0.0, 120.0, 0.0])  # the hand 12 cm in front of the chest
+    lengths = (0.30, 0.25)
+    assert _fits(across_the_chest, np.radians([2.0, 2.0, 0.0, 2.0, 0.0]), lengths)
+    assert not _fits(across_the_chest, np.radians([0.0, 0.0, 0.0, 30.0, 0.0]), lengths)  # into the chest
+    assert not _fits(across_the_chest, np.radians([45.0, 0.0, 0.0, 0.0, 0.0]), lengths)  # past the azimuth limit

@@ -63,7 +63,15 @@ from watchdemo.core.kinematics import (
 )
 from watchdemo.core.rotations import rot_y
 from watchdemo.core.wearmocap_frame import M, S, to_their_sixd
-from watchdemo.sim.virtual_human import NOMINAL_MOUNT, MotionBuilder, Phase, inside_body, typical_swivel
+from watchdemo.sim.virtual_human import (
+    NOMINAL_MOUNT,
+    MotionBuilder,
+    Phase,
+    inside_body,
+    maybe_pause,
+    reach_seconds,
+    typical_swivel,
+)
 
 #: The authors' input and target statistics of both collections, as stored with their models.
 STATISTICS_FILE = Path(__file__).with_name("recorded_statistics.json")
@@ -216,12 +224,6 @@ def add_recorded_posture_motion(builder: MotionBuilder, rng: np.random.Generator
         hand = arm_positions(path.upper, path.lower, *lengths)[1]
         if inside_body(hand).any():
             continue
-        distance = np.linalg.norm(hand[-1] - hand[0])
-        duration = float(np.clip((0.15 + distance / rng.uniform(0.6, 1.2)) / subject.speed, 0.25, 2.0))
-        duration *= MOVE_TIME_SCALE[collection]
+        duration = reach_seconds(np.linalg.norm(hand[-1] - hand[0]), subject, rng) * MOVE_TIME_SCALE[collection]
         builder.move_joints(target, duration, Phase.RANDOM)
-        elapsed += duration
-        if rng.random() < 0.2:
-            pause = rng.uniform(0.1, 0.8)
-            builder.hold(pause, Phase.RANDOM)
-            elapsed += pause
+        elapsed += duration + maybe_pause(builder, rng)

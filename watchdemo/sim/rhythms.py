@@ -26,6 +26,7 @@ from watchdemo.sim.virtual_human import (
     natural_swivel,
     natural_twist,
     random_wrist_target,
+    reach_seconds,
 )
 
 
@@ -72,7 +73,7 @@ def add_rhythmic_motion(builder: MotionBuilder, rng: np.random.Generator, second
     names = sorted(RHYTHMS)
     while elapsed < seconds:
         here, target = builder.wrist_position(), random_wrist_target(subject, rng, functional=True)
-        duration = float(np.clip((0.15 + np.linalg.norm(target - here) / rng.uniform(0.6, 1.2)) / subject.speed, 0.25, 2.0))
+        duration = reach_seconds(np.linalg.norm(target - here), subject, rng)
         builder.move_wrist(target[None], duration, Phase.RANDOM, swivel=natural_swivel(target, subject, rng),
                            twist=natural_twist(target, subject, rng))
         rhythm = RHYTHMS[names[rng.integers(len(names))]]

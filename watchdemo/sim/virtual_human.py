@@ -561,6 +561,21 @@ def inside_body(points: np.ndarray) -> np.ndarray:
     return in_torso | in_head
 
 
+def reach_seconds(distance_m: float, subject: Subject, rng: np.random.Generator) -> float:
+    """How long a person takes over a natural move of the hand by ``distance_m``: a reaction-like
+    constant plus the distance at a pace of their own, by their briskness, within 0.25-2 s."""
+    return float(np.clip((0.15 + distance_m / rng.uniform(0.6, 1.2)) / subject.speed, 0.25, 2.0))
+
+
+def maybe_pause(builder: MotionBuilder, rng: np.random.Generator) -> float:
+    """After one move in five, hold still a moment (0.1-0.8 s); return how long."""
+    if rng.random() >= 0.2:
+        return 0.0
+    pause = rng.uniform(0.1, 0.8)
+    builder.hold(pause, Phase.RANDOM)
+    return pause
+
+
 def add_random_motion(
     builder: MotionBuilder, rng: np.random.Generator, seconds: float, functional_share: float = FUNCTIONAL_SHARE
 ) -> None:
@@ -585,8 +600,7 @@ def add_random_motion(
             target = random_wrist_target(subject, rng, functional=rng.random() < functional_share)
             if _passes_shoulder(here, target, 0.45 * subject.reach_m):
                 continue
-            distance = np.linalg.norm(target - here)
-            duration = float(np.clip((0.15 + distance / rng.uniform(0.6, 1.2)) / subject.speed, 0.25, 2.0))
+            duration = reach_seconds(np.linalg.norm(target - here), subject, rng)
         middle = 0.5 * (here + target) + rng.normal(0.0, 0.06, 3) * np.linalg.norm(target - here)
         # Hands go around the shoulder, not through it.
         middle *= max(1.0, 0.55 * subject.reach_m / max(np.linalg.norm(middle), 1e-3))
@@ -601,10 +615,7 @@ def add_random_motion(
             twist = natural_twist(target, subject, rng)
         builder.move_wrist(waypoints, duration, Phase.RANDOM, swivel=swivel, twist=twist)
         elapsed += duration
-        if rng.random() < 0.2:
-            pause = rng.uniform(0.1, 0.8)
-            builder.hold(pause, Phase.RANDOM)
-            elapsed += pause
+        elapsed += maybe_pause(builder, rng)
 
 
 def add_placement(

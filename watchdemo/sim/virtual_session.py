@@ -255,6 +255,7 @@ def make_session(
     if wrist is not None:
         subject = dataclasses.replace(subject, wrist=wrist)
     level_hold = calibrate and app_version == "current"
+    random_seconds = 60.0 if seconds is None else float(seconds)
     if task == "shelf":
         goals = _shelf_goals(goals_world)
     elif task == "random":
@@ -268,11 +269,11 @@ def make_session(
         if calibrate and not level_hold:
             add_two_step_calibration(builder, rng)
         if task == "random" and style == "recorded":
-            add_recorded_posture_motion(builder, rng, 60.0 if seconds is None else float(seconds), str(rng.choice(COLLECTIONS)))
+            add_recorded_posture_motion(builder, rng, random_seconds, str(rng.choice(COLLECTIONS)))
         elif task == "random" and style == "rhythmic":
-            add_rhythmic_motion(builder, rng, 60.0 if seconds is None else float(seconds))
+            add_rhythmic_motion(builder, rng, random_seconds)
         elif task == "random":
-            add_random_motion(builder, rng, 60.0 if seconds is None else float(seconds), functional_share)
+            add_random_motion(builder, rng, random_seconds, functional_share)
         else:
             _add_shelf_task(builder, rng, goals, placement)
         builder.hold(1.0, Phase.REST if task == "shelf" else Phase.RANDOM)
