@@ -47,13 +47,16 @@ def one_after_another() -> dict[str, dict]:
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "sigkill"])
 def test_a_sweep_stopped_after_its_first_task_resumes_to_the_same_table(tmp_path, one_after_another, stop):
     out = tmp_path / "sweep"
+    scripted, bc = one_after_another
+    # The record itself, not any *.json: the atomic writer's hidden ``.ID.partial.json`` comes first.
+    record = out / store.TASKS / f"{scripted}.json"
     # As from a terminal: a test run in the background (nohup, CI) would pass on SIGINT ignored.
     process = subprocess.Popen([*TWO_TASKS, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, start_new_session=True,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 300
-        while not list((out / store.TASKS).glob("*.json")) and process.poll() is None and time.monotonic() < deadline:
+        while not record.exists() and process.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
         assert process.poll() is None, "the sweep ended before it could be stopped: " + process.stderr.read()[-2000:]
         os.killpg(process.pid, stop)
@@ -61,7 +64,6 @@ def test_a_sweep_stopped_after_its_first_task_resumes_to_the_same_table(tmp_path
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
-    scripted, bc = one_after_another
     assert process.returncode == (130 if stop == signal.SIGINT else -signal.SIGKILL)
     assert sorted(p.stem for p in (out / store.TASKS).iterdir()) == [scripted]  # BC was still training
     assert not list(out.rglob("*.tmp"))
