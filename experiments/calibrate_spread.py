@@ -20,10 +20,13 @@ measured *ceiling* before any eval subject is looked at. Validation subjects are
 nor any other figure. Everything is reported on held-out ``eval`` subjects, draw 4.
 
 Measured (150 + 50 validation subjects): ``g`` follows the error with Pearson 0.40 on the
-calibration subjects; a gradient-boosted tree model (0.40) and a 32-unit MLP (0.41) on the same
-inputs do no better (ad-hoc checks with scikit-learn, not a dependency), nor do moving averages of
-the spread or the estimated wrist speed (+0.01), so about 0.4 is what these inputs tell about the
-error. Much of the rest is per subject: each subject's mean error alone correlates 0.38 with it.
+calibration subjects (0.42 for the shipped model, trained and calibrated on all three motion
+styles); a gradient-boosted tree model (0.40) and a 32-unit MLP (0.41) on the same inputs do no
+better (ad-hoc checks with scikit-learn, not a dependency), nor do moving averages of the spread or
+the estimated wrist speed (+0.01), nor the seconds since the recording began (-0.00); the LSTM's own
+128 numbers of state beside them add 0.03 (0.46 on the eval subjects, against 0.44), too little for
+a model file that would carry them. So about 0.4 is what these inputs tell about the error. Much of
+the rest is per subject: each subject's mean error alone correlates 0.38 with it.
 
 ``--write`` stores the adaptive model in the model file (metadata ``spread_model``, plain numbers),
 which inference applies to every spread, offline and streaming; ``watchdemo pose eval --json``

@@ -6,9 +6,9 @@ Each pose model (the shipped one, the authors' real-data model ``wearmocap-2023-
 files given, trained by ``experiments/train_default_pose.py --styles ...``) is evaluated on held-out
 ``eval`` subjects (draw ``--seed``) in every motion style (:data:`MOTION_STYLES`), and on their
 reach-and-place demos. A model file's metadata says which styles it was trained on
-(``train_styles``; the shipped model predates it and was trained on ``reaching``). A cell whose
-style the model never saw in training is leave-one-style-out and is marked so. Writes
-``experiments/results/motion_styles.json`` and ``.md``.
+(``train_styles``; a model file from before the styles was trained on ``reaching``) and on how many
+subjects. A cell whose style the model never saw in training is leave-one-style-out and is marked
+so. Writes ``experiments/results/motion_styles.json`` and ``.md``.
 """
 
 from __future__ import annotations
@@ -35,6 +35,12 @@ def trained_styles(predictor, name: str) -> list[str]:
     return list(predictor.metadata.get("train_styles", ["reaching"]))
 
 
+def training_subjects(predictor) -> int | None:
+    """How many virtual subjects the model was trained on (None: not trained on virtual subjects)."""
+    seeds = predictor.metadata.get("train_subject_seeds")
+    return seeds[1] - seeds[0] + 1 if seeds else None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("models", nargs="*", type=Path, help="pose model files beside the shipped one")
@@ -55,7 +61,7 @@ def main() -> None:
     rows = []
     for name, predictor in models.items():
         styles = trained_styles(predictor, name)
-        row = {"model": name, "trained_on": styles, "cells": {}}
+        row = {"model": name, "trained_on": styles, "subjects": training_subjects(predictor), "cells": {}}
         for test, dataset in data.items():
             overall = evaluate(predictor, dataset, mc_samples=args.mc_samples)["overall"]
             row["cells"][test] = {
@@ -69,11 +75,11 @@ def main() -> None:
         rows.append(row)
 
     columns = list(data)
-    lines = ["| model | trained on | " + " | ".join(columns) + " |", "|---|---|" + "---|" * len(columns)]
+    lines = ["| model | trained on | subjects | " + " | ".join(columns) + " |", "|---|---|---|" + "---|" * len(columns)]
     for row in rows:
         cells = [f"{row['cells'][c]['combined_mean_cm']:.1f}" + ("*" if row["cells"][c]["left_out"] else "") for c in columns]
         trained = ", ".join(row["trained_on"]) or "the authors' recordings"
-        lines.append(f"| `{Path(row['model']).name}` | {trained} | " + " | ".join(cells) + " |")
+        lines.append(f"| `{Path(row['model']).name}` | {trained} | {row['subjects'] or '-'} | " + " | ".join(cells) + " |")
     command = (f"experiments/motion_styles.py {' '.join(str(p) for p in args.models)} --subjects {args.subjects} "
                f"--seconds {args.seconds:g} --seed {args.seed}")
     table = "\n".join(lines)

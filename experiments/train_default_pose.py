@@ -1,13 +1,18 @@
 """Train the pose model shipped in the package (``watchdemo/pose/default_model.pt``).
 
-    .venv/bin/python experiments/train_default_pose.py [--out PATH] [--subjects N] [--minutes M]
+    .venv/bin/python experiments/train_default_pose.py [--out PATH] [--subjects N] [--styles STYLE...] [--minutes M]
 
 Virtual subjects from the ``train`` seed range (see :mod:`watchdemo.pose.synthetic`), early stopping
 on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion (in the
-reaching style and, apart, in the recorded-postures style) and reach-and-place demos to shelf
-goals; ``--styles`` picks the training subjects' motion styles (a mixture splits them evenly); writes
+reaching style and, apart, in the recorded-postures style) and reach-and-place demos to shelf goals;
+``--styles`` picks the training subjects' motion styles (a mixture splits them evenly); writes
 ``experiments/results/default_pose.json`` with the settings, the training history and the figures.
-Then ``experiments/calibrate_spread.py --write`` fits the model's spread scale on validation subjects.
+Then ``experiments/calibrate_spread.py --styles ... --write`` fits the model's spread on validation
+subjects of the same styles.
+
+The defaults reproduce the shipped model: 400 subjects, a third in each motion style (27 minutes
+here). Trained on ``reaching`` alone (200 subjects, the model shipped before) it was 0.4 cm better
+on reaching and 11 cm worse on the recorded postures (``experiments/results/motion_styles.md``).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from watchdemo.pose.inference import PosePredictor
 from watchdemo.pose.models import PoseModelConfig
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 from watchdemo.pose.training import TrainingConfig, train_pose_model
+from watchdemo.sim.virtual_session import MOTION_STYLES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +45,7 @@ MODEL = PoseModelConfig(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "watchdemo" / "pose" / "default_model.pt")
-    parser.add_argument("--subjects", type=int, default=200, help="training subjects")
+    parser.add_argument("--subjects", type=int, default=400, help="training subjects")
     parser.add_argument("--shelf-goals", type=int, default=6, help="reach-and-place demos per training subject")
     parser.add_argument("--val-subjects", type=int, default=12)
     parser.add_argument("--eval-subjects", type=int, default=12)
@@ -48,8 +54,8 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=None, help="optional time budget (makes the result depend on the CPU)")
     parser.add_argument("--rows-per-epoch", type=int, default=200_000)
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--styles", nargs="+", default=["reaching"],
-                        help="motion styles of the training subjects' natural motion (default: reaching)")
+    parser.add_argument("--styles", nargs="+", default=list(MOTION_STYLES),
+                        help="motion styles of the training subjects' natural motion (default: all of them)")
     parser.add_argument("--results", type=Path, default=ROOT / "experiments" / "results" / "default_pose.json",
                         help="where to write the figures")
     args = parser.parse_args()

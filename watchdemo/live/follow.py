@@ -34,7 +34,7 @@ from watchdemo.core.placement import Placement
 STALL_S = 0.2
 #: Wider wrist spreads (RMS distance of the MC samples from their mean) are not followed. The
 #: shipped model's adaptive spread (:mod:`watchdemo.pose.spread`) on natural motion, streamed with
-#: 150 samples: median 7.5 cm, 90th percentile 8.9 cm, 99th 12.5 cm, widest 13 cm (a 60 s virtual
+#: 150 samples: median 8.0 cm, 90th percentile 9.9 cm, 99th 10.8 cm, widest 11.4 cm (a 60 s virtual
 #: session, seed 11), so 25 cm now holds the robot only for estimates far less sure than these.
 MAX_SPREAD_M = 0.25
 #: The 1-euro filter's cut-off for a still wrist, Hz ...
