@@ -54,6 +54,8 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=None, help="optional time budget (makes the result depend on the CPU)")
     parser.add_argument("--rows-per-epoch", type=int, default=200_000)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--final-lr-fraction", type=float, default=None,
+                        help="anneal the learning rate along a cosine to this fraction of it at the last epoch")
     parser.add_argument("--styles", nargs="+", default=list(MOTION_STYLES),
                         help="motion styles of the training subjects' natural motion (default: all of them)")
     parser.add_argument("--results", type=Path, default=ROOT / "experiments" / "results" / "default_pose.json",
@@ -70,6 +72,7 @@ def main() -> None:
         patience=args.patience,
         max_minutes=args.minutes,
         batch_size=512,
+        final_lr_fraction=args.final_lr_fraction,
     )
     result = train_pose_model(MODEL, train, val, training)
     metadata = {

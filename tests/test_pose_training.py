@@ -56,3 +56,15 @@ def test_saved_model_loads_with_weights_only_and_predicts_the_same(data, tmp_pat
     assert metadata == {"name": "tiny"}
     windows = torch.from_numpy(val.features[:80].reshape(10, 8, 22))
     torch.testing.assert_close(loaded.sample_head(loaded.trunk(windows), 0), result.model.sample_head(result.model.trunk(windows), 0))
+
+
+def test_the_learning_rate_follows_a_cosine_down_to_its_final_fraction(data):
+    train, val = data
+    epochs = 4
+    training = TrainingConfig(max_epochs=epochs, patience=epochs, rows_per_epoch=2000, final_lr_fraction=0.1)
+    rates = [row["lr"] for row in train_pose_model(PoseModelConfig(), train, val, training, progress=False).history]
+    # Epoch e trains at 1e-3 * (0.1 + 0.9 * (1 + cos(pi e / 4)) / 2).
+    expected = [1e-3 * (0.1 + 0.9 * (1 + np.cos(np.pi * e / epochs)) / 2) for e in range(epochs)]
+    np.testing.assert_allclose(rates, expected, rtol=1e-9)
+    constant = train_pose_model(PoseModelConfig(), train, val, TrainingConfig(max_epochs=2, rows_per_epoch=2000), progress=False)
+    assert [row["lr"] for row in constant.history] == [1e-3, 1e-3]

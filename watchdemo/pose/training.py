@@ -5,7 +5,8 @@ stop after 10 epochs without improvement of the validation loss); the best epoch
 An epoch may be a random subset of the training rows (``rows_per_epoch``) so that early stopping
 looks often on large data sets, and a wall-clock budget (``max_minutes``) bounds training on a busy
 CPU. Gradients are clipped to norm 1 (an addition to the paper's settings: LSTM training on these
-data otherwise blows up now and then). Validation subjects must not be training subjects: the caller
+data otherwise blows up now and then); ``final_lr_fraction`` anneals the learning rate along a cosine
+(another addition, for long runs whose validation loss is still falling at a constant rate). Validation subjects must not be training subjects: the caller
 splits by subject.
 
 Window models learn from one window per labelled row. Stateful LSTMs learn from chunks of
@@ -45,6 +46,8 @@ class TrainingConfig:
     burn_in: int = 32
     chunks_per_batch: int = 32
     max_grad_norm: float | None = 1.0
+    #: Anneal the learning rate along a cosine to this fraction of it at ``max_epochs`` (None: constant).
+    final_lr_fraction: float | None = None
 
 
 @dataclasses.dataclass
@@ -153,6 +156,11 @@ def train_pose_model(
     train_rows = sampler(train, model_config, _standardized_targets(model, train), config)
     val_rows = sampler(val, model_config, _standardized_targets(model, val), config)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+    schedule = None
+    if config.final_lr_fraction is not None:
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
+            optimizer, T_max=config.max_epochs, eta_min=config.learning_rate * config.final_lr_fraction
+        )
     rows_per_epoch = min(config.rows_per_epoch or len(train), len(train))
 
     best_loss, best_epoch, best_state = float("inf"), -1, None
@@ -172,8 +180,11 @@ def train_pose_model(
             optimizer.step()
             losses.append(loss.item())
         train_loss = float(np.mean(losses))
+        learning_rate = optimizer.param_groups[0]["lr"]
+        if schedule is not None:
+            schedule.step()
         val_loss = val_rows.validation_loss(model)
-        history.append({"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss})
+        history.append({"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss, "lr": learning_rate})
         if val_loss < best_loss:
             best_loss, best_epoch, best_state = val_loss, epoch, copy.deepcopy(model.state_dict())
         epochs.set_postfix(train=f"{train_loss:.4f}", val=f"{val_loss:.4f}", best=best_epoch)
