@@ -6,7 +6,7 @@ gate, MuJoCo scene), in real time: about a minute a run. The people behind the b
 settings (patience, stillness, corrections) were seeds 3 to 8; the figures come from seeds 100 on,
 which nothing was tuned on. Voices are drawn per person from ``watchdemo.sim.speech.VOICES``.
 
-    python experiments/intervention.py [--runs 20] [--seed 100] [--snr 20] [--noise pink]
+    python experiments/intervention.py [--runs 20] [--seed 100] [--snr 20] [--noise pink] [--follow moves|places]
 
 Writes ``experiments/results/intervention.json``: the summary (``watchdemo intervention --json``'s
 line), every run, and the paper's table I for comparison (22.8 +- 7.3 s, 2.09 +- 0.97 cm, all
@@ -31,6 +31,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=100)
     parser.add_argument("--snr", type=float, default=20.0)
     parser.add_argument("--noise", default="pink")
+    parser.add_argument("--follow", default="moves", help="what the robot follows: moves (default) or places")
     parser.add_argument("--name", default="intervention", help="results file stem")
     args = parser.parse_args()
 
@@ -41,12 +42,12 @@ def main() -> None:
     started = time.perf_counter()
     results = []
     for k in range(args.runs):
-        result = run_once(args.seed + k, predictor, snr_db=args.snr, noise_kind=args.noise)
+        result = run_once(args.seed + k, predictor, snr_db=args.snr, noise_kind=args.noise, follow=args.follow)
         results.append(result)
         print(json.dumps(result.to_json()), flush=True)
     summary = summarise(results)
     record = {"summary": summary, "paper_table_1": PAPER, "seeds": [args.seed, args.seed + args.runs - 1],
-              "tuned_on_seeds": [3, 8], "snr_db": args.snr, "noise": args.noise,
+              "tuned_on_seeds": [3, 8], "snr_db": args.snr, "noise": args.noise, "follow": args.follow,
               "seconds": round(time.perf_counter() - started, 1), "runs": [r.to_json() for r in results],
               "command": " ".join(["python", *sys.argv])}
     RESULTS.mkdir(exist_ok=True)

@@ -17,7 +17,7 @@ from watchdemo.core.placement import Placement
 from watchdemo.envs.intervention import InterventionScene
 from watchdemo.envs.intervention_worker import ScriptedWorker
 from watchdemo.live import channels
-from watchdemo.live.follow import STALL_S, FollowGate
+from watchdemo.live.follow import REANCHOR_M, STALL_S, FollowGate
 from watchdemo.live.intervention import (
     gate_workspace,
     intervention_session,
@@ -33,7 +33,7 @@ MS = 1_000_000
 
 def test_the_gate_follows_trusted_estimates_and_holds_for_each_reason():
     placement = Placement(shoulder=(0.1, 0.3, 0.3))
-    gate = FollowGate(placement, gate_workspace())
+    gate = FollowGate(placement, gate_workspace(), follow="places")
     wrist = np.array([0.3, 0.0, -0.2])
     assert gate.update(0, wrist, 0.05, False) is None
     assert np.allclose(gate.target(1 * MS), placement.body_to_world(wrist))
@@ -49,6 +49,33 @@ def test_the_gate_follows_trusted_estimates_and_holds_for_each_reason():
     assert gate.counts.held == {"spread": 1, "multimodal": 1, "workspace": 1} and gate.counts.followed == 2
 
 
+def test_following_moves_the_gate_starts_at_the_estimate_and_then_goes_by_the_watch():
+    placement = Placement(shoulder=(0.5, -0.1, 0.2), facing_rad=np.pi / 2)
+    gate = FollowGate(placement, gate_workspace())  # follows moves by default
+    wrist = np.array([0.3, 0.0, -0.2])
+    with pytest.raises(ValueError, match="dead-reckoned"):
+        gate.update(0, wrist, 0.05, False)
+    start = np.array([5.0, 5.0, 5.0])  # the dead reckoning's own origin is arbitrary
+    for k in range(200):  # 2 s: the filter settles
+        gate.update(k * 10 * MS, wrist, 0.05, False, start)
+    assert np.allclose(gate.target(2000 * MS), placement.body_to_world(wrist), atol=1e-6)
+    # The estimate wanders 10 cm while the watch says the wrist moved 4 cm forward (body x).
+    for k in range(200, 400):
+        gate.update(k * 10 * MS, wrist + [0.0, 0.1, 0.0], 0.05, False, start + [0.04, 0.0, 0.0])
+    moved = placement.body_to_world(wrist + [0.04, 0.0, 0.0])  # body x is world y, facing 90 degrees
+    assert np.allclose(gate.target(4000 * MS), moved, atol=1e-4)
+    # An estimate that parts from the dead reckoning by more than REANCHOR_M starts the moves again from it.
+    far = wrist + [0.2, 0.28, 0.0]  # 32 cm from where the watch's moves put the wrist
+    assert np.linalg.norm(far - wrist - [0.04, 0.0, 0.0]) > REANCHOR_M
+    gate.update(4010 * MS, far, 0.05, False, start + [0.04, 0.0, 0.0])
+    for k in range(402, 600):
+        gate.update(k * 10 * MS, far, 0.05, False, start + [0.04, 0.0, 0.0])
+    assert np.allclose(gate.target(6000 * MS), placement.body_to_world(far), atol=1e-4)
+    gate.restart()  # "follow me" again: anchored afresh at the next trusted estimate
+    gate.update(6010 * MS, wrist, 0.05, False, start + [0.3, 0.3, 0.3])
+    assert np.allclose(gate.target(6010 * MS), placement.body_to_world(wrist))
+
+
 def run_steps(scene, task, start_ns, steps):
     for k in range(steps):
         target, grip, speed = task.control(start_ns + k * 20 * MS)
@@ -59,7 +86,7 @@ def run_steps(scene, task, start_ns, steps):
 def test_commands_switch_the_robot_only_where_they_apply_and_a_stall_stops_it():
     scene = InterventionScene(seed=2)
     placement = placement_for(scene)
-    gate = FollowGate(placement, gate_workspace())
+    gate = FollowGate(placement, gate_workspace(), follow="places")
     task = InterventionTask(scene, ScriptedWorker(), gate)
     now = run_steps(scene, task, 0, 100)
     assert not task.command("open gripper", now) and task.mode == Mode.WORK  # misheard: nothing dropped

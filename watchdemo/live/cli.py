@@ -34,6 +34,15 @@ def _add_view_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--viewer", action="store_true", help="also open MuJoCo's viewer on the robot (needs a display)")
 
 
+def _add_follow_option(parser: argparse.ArgumentParser) -> None:
+    from watchdemo.live.follow import FOLLOW_MODES
+
+    parser.add_argument("--follow", choices=FOLLOW_MODES, default="moves",
+                        help="what the robot follows: the wrist's moves, dead-reckoned from the watch's linear "
+                             "acceleration from where the pose estimate put it (default), or the estimate's places "
+                             "(the seed paper's way)")
+
+
 def _views(args: argparse.Namespace, scene=None) -> list:
     from watchdemo.live.view import LiveView, MujocoViewer
 
@@ -75,6 +84,7 @@ def _register_live(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--app-version", choices=CONVENTIONS, default="current",
                         help="the watch app's release, for its calibration (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="where the cubes lie on the table (default: %(default)s)")
+    _add_follow_option(parser)
     _add_view_options(parser)
     add_placement_options(parser, unless="by the table, the wrist 32 cm in front of and 25 cm below the shoulder "
                                          "when the held cube is over the square")
@@ -109,7 +119,7 @@ def _live(args: argparse.Namespace) -> int:
         if not voice.wait_ready():
             raise UserError("the voice recogniser did not start; run with --no-audio to go on without commands")
     views = _views(args, scene)
-    session = intervention_session(scene, pose, placement, voice, tuple(views))
+    session = intervention_session(scene, pose, placement, voice, tuple(views), args.follow)
     metadata = {"upper_arm_m": upper, "lower_arm_m": lower, "handedness": "left", "app_version": args.app_version,
                 "placement": placement.to_dict(), "live": {"task": "intervention", "seed": args.seed}}
     recorder = Recorder(args.out, metadata, host=args.host, port=args.port,
@@ -160,6 +170,7 @@ def _register_intervention(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--model", default=None, metavar="MODEL.pt", help="pose model (default: the shipped one)")
     parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="keep each run's session file here")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON line last")
+    _add_follow_option(parser)
     _add_view_options(parser)
     parser.set_defaults(func=_intervention, no_view=True)
 
@@ -174,7 +185,7 @@ def _intervention(args: argparse.Namespace) -> int:
     try:
         for k in range(args.runs):
             result = run_once(args.seed + k, predictor, voice=args.voice, snr_db=args.snr, noise_kind=args.noise,
-                              out=args.out, views=views)
+                              out=args.out, views=views, follow=args.follow)
             results.append(result)
             outcome = "placed" if result.success else f"failed ({result.failure or 'cube not on the square'})"
             distance = "" if result.distance_cm is None else f", {result.distance_cm:.1f} cm from the centre"

@@ -16,6 +16,14 @@ not be followed late. When no
 datagram has come for :data:`STALL_S`, :meth:`FollowGate.target` returns None: the stream stalled,
 and the robot must stop where it is rather than finish the last motion it was sent.
 
+What the robot follows: by default (``follow="moves"``) the wrist's *moves*, dead-reckoned from the
+watch's linear acceleration (:mod:`watchdemo.live.wrist_motion`), from where the estimate put the
+wrist when following began; the estimate's place is still what each check above reads, and
+where the two part by more than :data:`REANCHOR_M` the moves start again from the estimate. The
+estimate's own moves err by almost a guiding move's size, dead reckoning's by a quarter of it
+(6.0 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``). ``follow="places"`` follows the estimate itself, as the
+seed paper does.
+
 What is geometrically safe (the table, the tray) and how fast the tool may move is the scene's
 business (:meth:`watchdemo.envs.intervention.InterventionScene.safe_target`); the gate decides
 only whether the person's arm is known well enough to follow.
@@ -44,6 +52,12 @@ SPEED_COEFFICIENT = 10.0
 #: ... and the cut-off of the speed estimate it uses, Hz.
 SPEED_CUTOFF_HZ = 1.0
 
+#: Where the dead-reckoned wrist and the estimate part by more than this, metres, the moves start
+#: again from the estimate (the estimate's 99th-percentile error on natural motion is about 20 cm).
+REANCHOR_M = 0.3
+#: What the robot follows: the wrist's dead-reckoned moves, or the estimate's places.
+FOLLOW_MODES = ("moves", "places")
+
 #: Reasons a datagram's estimate is not followed, as the live channels report them.
 REASONS = ("spread", "multimodal", "workspace")
 
@@ -64,6 +78,8 @@ class FollowGate:
         placement: where the person stands in the robot's world (body frame to world).
         workspace: ``(low, high)`` corners of the world box the wrist may lead the robot into.
         max_spread_m, stall_s: see the module constants.
+        follow: one of :data:`FOLLOW_MODES`; with ``"moves"``, :meth:`update` takes each datagram's
+            dead-reckoned wrist displacement.
     """
 
     def __init__(
@@ -72,7 +88,11 @@ class FollowGate:
         workspace: tuple[np.ndarray, np.ndarray],
         max_spread_m: float = MAX_SPREAD_M,
         stall_s: float = STALL_S,
+        follow: str = "moves",
     ):
+        if follow not in FOLLOW_MODES:
+            raise ValueError(f"follow must be one of {FOLLOW_MODES}, not {follow!r}")
+        self.follow = follow
         self.placement = placement
         self.low, self.high = (np.asarray(corner, dtype=float) for corner in workspace)
         self.max_spread_m = max_spread_m
@@ -83,9 +103,14 @@ class FollowGate:
         self._speed = np.zeros(3)
         self._last_ns: int | None = None
         self._stalled = False
+        self._anchor: tuple[np.ndarray, np.ndarray] | None = None  # (estimate, displacement) in the world
 
-    def update(self, receive_ns: int, wrist_body: np.ndarray, spread_m: float, multimodal: bool) -> str | None:
-        """Take one datagram's estimate; return why it is not followed, or None when it is."""
+    def update(self, receive_ns: int, wrist_body: np.ndarray, spread_m: float, multimodal: bool,
+               moved_body: np.ndarray | None = None) -> str | None:
+        """Take one datagram's estimate (and, following moves, the dead-reckoned displacement
+        ``moved_body``, body frame); return why it is not followed, or None when it is."""
+        if self.follow == "moves" and moved_body is None:
+            raise ValueError("a gate that follows moves needs each datagram's dead-reckoned displacement")
         if self._last_ns is not None and receive_ns > self._last_ns:
             dt = (receive_ns - self._last_ns) * 1e-9
         else:
@@ -98,8 +123,10 @@ class FollowGate:
             reason = "spread"
         elif multimodal:
             reason = "multimodal"
-        elif np.any(wrist < self.low) or np.any(wrist > self.high):
-            reason = "workspace"
+        else:
+            wrist = wrist if self.follow == "places" else self._moved(wrist, moved_body)
+            if np.any(wrist < self.low) or np.any(wrist > self.high):
+                reason = "workspace"
         self.last_reason = reason
         if reason is not None:
             self.counts.held[reason] += 1
@@ -130,6 +157,14 @@ class FollowGate:
     def restart(self) -> None:
         """Forget the smoothed target: the next trusted estimate is taken as it is ("follow me" again)."""
         self._target = None
+        self._anchor = None
+
+    def _moved(self, estimate: np.ndarray, moved_body: np.ndarray) -> np.ndarray:
+        """Where the wrist's moves since the anchor have taken it, world frame (see the module docstring)."""
+        moved = self.placement.body_to_world(moved_body) - self.placement.body_to_world(np.zeros(3))
+        if self._anchor is None or np.linalg.norm(self._anchor[0] + moved - self._anchor[1] - estimate) > REANCHOR_M:
+            self._anchor = (estimate, moved)
+        return self._anchor[0] + moved - self._anchor[1]
 
 
 def _smoothing(dt: float, cutoff_hz: float) -> float:

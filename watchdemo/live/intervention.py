@@ -64,10 +64,11 @@ def gate_workspace() -> tuple[np.ndarray, np.ndarray]:
 
 
 def intervention_session(scene: InterventionScene, pose: Any, placement: Placement | None = None,
-                         voice: Any | None = None, views: tuple[Any, ...] = ()) -> LiveSession:
-    """The live pipeline over the intervention task: the scene, its worker, the follow gate, the protocol."""
+                         voice: Any | None = None, views: tuple[Any, ...] = (), follow: str = "moves") -> LiveSession:
+    """The live pipeline over the intervention task: the scene, its worker, the follow gate (which
+    follows the wrist's ``follow``, :data:`~watchdemo.live.follow.FOLLOW_MODES`), the protocol."""
     placement = placement or placement_for(scene)
-    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace()))
+    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace(), follow=follow))
     return LiveSession(pose, placement, task, voice, views, control_hz=1.0 / scene.dt)
 
 
@@ -99,7 +100,7 @@ class RunResult:
 
 def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, snr_db: float = 20.0,
              noise_kind: str = "pink", mc_samples: int = STREAM_MC_SAMPLES, out: Path | None = None,
-             views: tuple[Any, ...] = ()) -> RunResult:
+             views: tuple[Any, ...] = (), follow: str = "moves") -> RunResult:
     """One intervention by one virtual person (seeded by ``seed``), recorded to ``out`` (a folder) if given."""
     from watchdemo.live.voice_stream import VoiceListener
 
@@ -117,7 +118,7 @@ def run_once(seed: int, predictor: PosePredictor, *, voice: str | None = None, s
                                    noise_kind=noise_kind)
         subject = person.subject
         pose = predictor.stream(subject.upper_arm_m, subject.lower_arm_m, mc_samples)
-        session = intervention_session(scene, pose, placement, listener, views)
+        session = intervention_session(scene, pose, placement, listener, views, follow)
         metadata = {"upper_arm_m": subject.upper_arm_m, "lower_arm_m": subject.lower_arm_m, "handedness": "left",
                     "app_version": "current", "placement": placement.to_dict(),
                     "live": {"task": "intervention", "virtual_person_seed": seed, "voice": voice, "snr_db": snr_db}}

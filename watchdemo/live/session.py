@@ -3,7 +3,8 @@
 :class:`LiveSession` is the recorder's :class:`~watchdemo.record.recorder.Listener`, so the session
 file is written exactly as ``watchdemo record`` writes it, plus the live channels
 (:mod:`watchdemo.live.channels`). Per IMU datagram: one streaming pose estimate (150 MC samples,
-the seed paper's figure), mapped into the robot's world and put through the follow gate. Per
+the seed paper's figure) and the wrist's dead-reckoned move (:mod:`watchdemo.live.wrist_motion`),
+mapped into the robot's world and put through the follow gate. Per
 audio datagram: the samples go to the voice process. Per tick: the commands it decided go to the
 task, and the robot's scene advances in real time, one control step per ``1/control_hz``.
 
@@ -25,7 +26,8 @@ from watchdemo.core.placement import Placement
 from watchdemo.live import channels
 from watchdemo.live.follow import FollowGate
 from watchdemo.live.task import InterventionTask, Mode
-from watchdemo.record.protocol import CLOCK
+from watchdemo.live.wrist_motion import WristMotion
+from watchdemo.record.protocol import CLOCK, ROTVEC
 
 #: Most control steps taken in one tick to catch up; a longer pause is skipped, not replayed.
 MAX_CATCH_UP_STEPS = 5
@@ -69,6 +71,7 @@ class LiveSession:
         self.placement = placement
         self.task = task
         self.gate: FollowGate = task.gate
+        self.wrist_motion = WristMotion()
         self.scene = task.scene
         self.voice = voice
         self.views = tuple(views)
@@ -104,7 +107,14 @@ class LiveSession:
         estimate = self.pose.push(fields)
         wrist, elbow = estimate.wrist_mean[0], estimate.elbow_mean[0]
         spread, modes = float(estimate.wrist_spread[0]), bool(estimate.multimodal[0])
-        reason = self.gate.update(receive_ns, wrist, spread, modes)
+        moved = None
+        if self.gate.follow == "moves":
+            # Uncalibrated (no calibration in the stream yet): the device frame stands in; the pose
+            # estimate is as lost, and the first calibrated datagrams anchor both again.
+            calibration = self.pose.calibration
+            orientation = calibration.orientation(fields[ROTVEC]) if calibration is not None else np.eye(3)
+            moved = self.wrist_motion.push(fields, orientation)
+        reason = self.gate.update(receive_ns, wrist, spread, modes, moved)
         key = clock_key(fields)
         self.arrivals[key] = [receive_ns, 0]
         self.estimates[key] = wrist
