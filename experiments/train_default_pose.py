@@ -10,8 +10,11 @@ reaching style and, apart, in the recorded-postures style) and reach-and-place d
 Then ``experiments/calibrate_spread.py --styles ... --write`` fits the model's spread on validation
 subjects of the same styles.
 
-The defaults reproduce the shipped model: 400 subjects, a third in each motion style (27 minutes
-here). Trained on ``reaching`` alone (200 subjects, the model shipped before) it was 0.4 cm better
+The defaults reproduce the shipped model: 400 subjects, a third in each motion style, 360 epochs
+with the learning rate annealed along a cosine to 5% (39 minutes here). With 240 epochs at a
+constant rate the validation loss was still falling (0.204 at the end, against 0.193), and the
+model was 0.4-0.6 cm worse everywhere (6.4 cm on reaching, 7.0 on recorded, 4.0 on demos, against
+6.0, 6.8, 3.4). The model shipped before, trained on ``reaching`` alone (200 subjects), was as good
 on reaching and 11 cm worse on the recorded postures (``experiments/results/motion_styles.md``).
 """
 
@@ -49,12 +52,12 @@ def main() -> None:
     parser.add_argument("--shelf-goals", type=int, default=6, help="reach-and-place demos per training subject")
     parser.add_argument("--val-subjects", type=int, default=12)
     parser.add_argument("--eval-subjects", type=int, default=12)
-    parser.add_argument("--epochs", type=int, default=240, help="at most this many epochs (early stopping may end sooner)")
-    parser.add_argument("--patience", type=int, default=20, help="stop after this many epochs without a better validation loss")
+    parser.add_argument("--epochs", type=int, default=360, help="at most this many epochs (early stopping may end sooner)")
+    parser.add_argument("--patience", type=int, default=40, help="stop after this many epochs without a better validation loss")
     parser.add_argument("--minutes", type=float, default=None, help="optional time budget (makes the result depend on the CPU)")
     parser.add_argument("--rows-per-epoch", type=int, default=200_000)
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--final-lr-fraction", type=float, default=None,
+    parser.add_argument("--final-lr-fraction", type=float, default=0.05,
                         help="anneal the learning rate along a cosine to this fraction of it at the last epoch")
     parser.add_argument("--styles", nargs="+", default=list(MOTION_STYLES),
                         help="motion styles of the training subjects' natural motion (default: all of them)")

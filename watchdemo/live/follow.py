@@ -18,11 +18,12 @@ and the robot must stop where it is rather than finish the last motion it was se
 
 What the robot follows: by default (``follow="moves"``) the wrist's *moves*, dead-reckoned from the
 watch's linear acceleration (:mod:`watchdemo.live.wrist_motion`), from where the estimate put the
-wrist when following began; the estimate's place is still what each check above reads, and
-where the two part by more than :data:`REANCHOR_M` the moves start again from the estimate. The
-estimate's own moves err by almost a guiding move's size, dead reckoning's by a quarter of it
-(6.0 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``). ``follow="places"`` follows the estimate itself, as the
-seed paper does.
+wrist when following began. Spread and modes are still read off the estimate, the workspace off
+where the moves put the wrist; where that and the estimate part by more than :data:`REANCHOR_M`,
+the moves start again from the estimate. The
+estimate's own moves err by about a guiding move's size, dead reckoning's by a quarter of it
+(6.8 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``). ``follow="places"``
+follows the estimate itself, as the seed paper does.
 
 What is geometrically safe (the table, the tray) and how fast the tool may move is the scene's
 business (:meth:`watchdemo.envs.intervention.InterventionScene.safe_target`); the gate decides
@@ -42,7 +43,7 @@ from watchdemo.core.placement import Placement
 STALL_S = 0.2
 #: Wider wrist spreads (RMS distance of the MC samples from their mean) are not followed. The
 #: shipped model's adaptive spread (:mod:`watchdemo.pose.spread`) on natural motion, streamed with
-#: 150 samples: median 8.0 cm, 90th percentile 9.9 cm, 99th 10.8 cm, widest 11.4 cm (a 60 s virtual
+#: 150 samples: median 7.6 cm, 90th percentile 9.1 cm, 99th 10.3 cm, widest 11.9 cm (a 60 s virtual
 #: session, seed 11), so 25 cm now holds the robot only for estimates far less sure than these.
 MAX_SPREAD_M = 0.25
 #: The 1-euro filter's cut-off for a still wrist, Hz ...

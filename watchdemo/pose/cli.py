@@ -105,7 +105,7 @@ def _register_train(commands: argparse._SubParsersAction) -> None:
             "one subject per file; the last fifth of the files (at least one) validates. Paper defaults: MAE "
             "loss, Adam at 1e-3, early stopping after 10 epochs without improvement, a windowed LSTM. The "
             "shipped model is --stateful --hidden 128 --subjects 400 --styles reaching recorded rhythmic "
-            "--shelf-goals 6 --patience 20 (experiments/train_default_pose.py)."
+            "--shelf-goals 6 --epochs 360 --patience 40 --final-lr-fraction 0.05 (experiments/train_default_pose.py)."
         ),
     )
     parser.add_argument("--out", type=Path, required=True, metavar="MODEL.pt", help="model file to write")
@@ -125,6 +125,8 @@ def _register_train(commands: argparse._SubParsersAction) -> None:
     fit.add_argument("--epochs", type=positive_int, default=200, help="at most this many epochs (default: %(default)s)")
     fit.add_argument("--patience", type=positive_int, default=10, help="stop after this many epochs without improvement (default: %(default)s)")
     fit.add_argument("--lr", type=_positive, default=1e-3, help="Adam learning rate (default: %(default)s)")
+    fit.add_argument("--final-lr-fraction", type=_positive, default=None, metavar="F",
+                     help="anneal the learning rate along a cosine to F times --lr at --epochs (default: constant)")
     fit.add_argument("--batch-size", type=positive_int, default=512, help="(default: %(default)s)")
     fit.add_argument("--rows-per-epoch", type=positive_int, default=200_000, help="windows per epoch (default: %(default)s)")
     fit.add_argument("--minutes", type=_positive, default=None, help="stop after this many minutes of training")
@@ -157,6 +159,7 @@ def _train(args: argparse.Namespace) -> int:
     training = TrainingConfig(
         learning_rate=args.lr, batch_size=args.batch_size, max_epochs=args.epochs, patience=args.patience,
         rows_per_epoch=args.rows_per_epoch, max_minutes=args.minutes, seed=args.seed,
+        final_lr_fraction=args.final_lr_fraction,
     )
     try:
         result = train_pose_model(model_config, train, val, training)
