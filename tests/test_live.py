@@ -74,6 +74,14 @@ def test_following_moves_the_gate_starts_at_the_estimate_and_then_goes_by_the_wa
     gate.restart()  # "follow me" again: anchored afresh at the next trusted estimate
     gate.update(6010 * MS, wrist, 0.05, False, start + [0.3, 0.3, 0.3])
     assert np.allclose(gate.target(6010 * MS), placement.body_to_world(wrist))
+    # A move down through the floor of the box slides along it; the move back up comes back at once.
+    low = gate_workspace()[0][2]
+    for k in range(602, 800):
+        gate.update(k * 10 * MS, wrist, 0.05, False, start + [0.3, 0.3, 0.0])
+    assert gate.target(8000 * MS)[2] == pytest.approx(low) and gate.counts.held["workspace"] == 0
+    for k in range(800, 1000):
+        gate.update(k * 10 * MS, wrist, 0.05, False, start + [0.3, 0.3, 0.05])
+    assert gate.target(10_000 * MS)[2] == pytest.approx(low + 0.05, abs=1e-4)
 
 
 def run_steps(scene, task, start_ns, steps):

@@ -6,7 +6,8 @@ last trusted target):
 
 1. The spread: the wrist's MC samples spread wider than :data:`MAX_SPREAD_M`.
 2. The modes: the samples form two clusters (the watch cannot tell two poses apart).
-3. The workspace: the mapped wrist lies outside the box the robot may be led into.
+3. The workspace: the mapped wrist lies outside the box the robot may be led into (following
+   places; following moves, the moves slide along the box's walls instead, see below).
 
 A trusted estimate is smoothed by a 1-euro filter (Casiez, Roussel and Vogel, CHI 2012: a low-pass
 whose cut-off rises with the speed, :data:`MIN_CUTOFF_HZ` and :data:`SPEED_COEFFICIENT`): the
@@ -18,9 +19,11 @@ and the robot must stop where it is rather than finish the last motion it was se
 
 What the robot follows: by default (``follow="moves"``) the wrist's *moves*, dead-reckoned from the
 watch's linear acceleration (:mod:`watchdemo.live.wrist_motion`), from where the estimate put the
-wrist when following began. Spread and modes are still read off the estimate, the workspace off
-where the moves put the wrist; where that and the estimate part by more than :data:`REANCHOR_M`,
-the moves start again from the estimate. The
+wrist when following began. Spread and modes are still read off the estimate; a move that would
+leave the workspace slides along its wall instead (as a mouse pointer does at the screen's edge: a
+move back comes back at once, where a hold would wait for the person to undo all of it); where the
+moved wrist and the estimate part by more than :data:`REANCHOR_M`, the moves start again from the
+estimate. The
 estimate's own moves err by about a guiding move's size, dead reckoning's by a quarter of it
 (6.8 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``). ``follow="places"``
 follows the estimate itself, as the seed paper does.
@@ -77,7 +80,9 @@ class FollowGate:
 
     Args:
         placement: where the person stands in the robot's world (body frame to world).
-        workspace: ``(low, high)`` corners of the world box the wrist may lead the robot into.
+        workspace: ``(low, high)`` corners of the world box the wrist may lead the robot into
+            (following moves: the box the moves slide along; following places: the box beyond
+            which an estimate is held at).
         max_spread_m, stall_s: see the module constants.
         follow: one of :data:`FOLLOW_MODES`; with ``"moves"``, :meth:`update` takes each datagram's
             dead-reckoned wrist displacement.
@@ -124,10 +129,10 @@ class FollowGate:
             reason = "spread"
         elif multimodal:
             reason = "multimodal"
-        else:
-            wrist = wrist if self.follow == "places" else self._moved(wrist, moved_body)
-            if np.any(wrist < self.low) or np.any(wrist > self.high):
-                reason = "workspace"
+        elif self.follow == "moves":
+            wrist = self._moved(wrist, moved_body)
+        elif np.any(wrist < self.low) or np.any(wrist > self.high):
+            reason = "workspace"
         self.last_reason = reason
         if reason is not None:
             self.counts.held[reason] += 1
@@ -165,7 +170,10 @@ class FollowGate:
         moved = self.placement.body_to_world(moved_body) - self.placement.body_to_world(np.zeros(3))
         if self._anchor is None or np.linalg.norm(self._anchor[0] + moved - self._anchor[1] - estimate) > REANCHOR_M:
             self._anchor = (estimate, moved)
-        return self._anchor[0] + moved - self._anchor[1]
+        wrist = self._anchor[0] + moved - self._anchor[1]
+        inside = np.clip(wrist, self.low, self.high)
+        self._anchor = (self._anchor[0] + inside - wrist, self._anchor[1])  # slide along the wall
+        return inside
 
 
 def _smoothing(dt: float, cutoff_hz: float) -> float:

@@ -68,7 +68,8 @@ def intervention_session(scene: InterventionScene, pose: Any, placement: Placeme
     """The live pipeline over the intervention task: the scene, its worker, the follow gate (which
     follows the wrist's ``follow``, :data:`~watchdemo.live.follow.FOLLOW_MODES`), the protocol."""
     placement = placement or placement_for(scene)
-    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, gate_workspace(), follow=follow))
+    workspace = WORKSPACE if follow == "moves" else gate_workspace()  # moves slide along the tool's own box
+    task = InterventionTask(scene, ScriptedWorker(), FollowGate(placement, workspace, follow=follow))
     return LiveSession(pose, placement, task, voice, views, control_hz=1.0 / scene.dt)
 
 
