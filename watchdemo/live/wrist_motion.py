@@ -28,6 +28,7 @@ Per datagram (:meth:`WristMotion.push`):
 from __future__ import annotations
 
 import collections
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,6 +46,15 @@ STILL_GYRO_RAD_S = 0.1
 STILL_ACCEL_M_S2 = 0.3
 
 
+class _Sample(NamedTuple):
+    """One datagram in the stillness window."""
+
+    dt: float
+    gyro: np.ndarray
+    lacc: np.ndarray
+    acceleration: np.ndarray  # body frame
+
+
 class WristMotion:
     """Integrates the watch's linear acceleration into a wrist displacement (see the module docstring).
 
@@ -57,7 +67,7 @@ class WristMotion:
         self.velocity = np.zeros(3)
         self.still = True
         self._moving_s = 0.0
-        self._window: collections.deque[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = collections.deque()  # dt, gyro, lacc, body-frame acceleration
+        self._window: collections.deque[_Sample] = collections.deque()  # the last STILL_S seconds
 
     def push(self, fields: np.ndarray, orientation: np.ndarray) -> np.ndarray:
         """Take one datagram's fields (28) and its calibrated orientation ``(3, 3)``; return :attr:`displacement`."""
@@ -65,12 +75,10 @@ class WristMotion:
         if not 0.0 < dt < 1.0:  # the first datagram, or one after a gap: no interval to integrate over
             return self.displacement
         lacc = np.asarray(fields[LACC], dtype=float)
-        self._window.append((dt, np.asarray(fields[GYRO], dtype=float), lacc, orientation @ lacc))
-        while sum(row[0] for row in self._window) - self._window[0][0] >= STILL_S:
+        self._window.append(_Sample(dt, np.asarray(fields[GYRO], dtype=float), lacc, orientation @ lacc))
+        while sum(sample.dt for sample in self._window) - self._window[0].dt >= STILL_S:
             self._window.popleft()
-        steps = np.array([row[0] for row in self._window])
-        mean = lambda k: np.linalg.norm(steps @ np.array([row[k] for row in self._window]) / steps.sum())  # noqa: E731
-        still = steps.sum() >= STILL_S and mean(1) < STILL_GYRO_RAD_S and mean(2) < STILL_ACCEL_M_S2
+        still = self._still()
         if still:
             if not self.still:  # the move just ended: take its velocity drift back out
                 self.displacement = self.displacement - self.velocity * self._moving_s / 2.0
@@ -78,9 +86,18 @@ class WristMotion:
             self._moving_s = 0.0
         else:
             # A move starts before its window's mean shows it: begin with the datagrams in the window.
-            for step, _, _, acceleration in (self._window if self.still else [self._window[-1]]):
-                self.velocity = self.velocity + acceleration * step
-                self.displacement = self.displacement + self.velocity * step
-                self._moving_s += step
+            for sample in self._window if self.still else [self._window[-1]]:
+                self.velocity = self.velocity + sample.acceleration * sample.dt
+                self.displacement = self.displacement + self.velocity * sample.dt
+                self._moving_s += sample.dt
         self.still = still
         return self.displacement
+
+    def _still(self) -> bool:
+        """Whether the window spans :data:`STILL_S` and its time-weighted gyro and acceleration are quiet."""
+        steps = np.array([sample.dt for sample in self._window])
+        if steps.sum() < STILL_S:
+            return False
+        gyro = steps @ np.array([sample.gyro for sample in self._window]) / steps.sum()
+        lacc = steps @ np.array([sample.lacc for sample in self._window]) / steps.sum()
+        return bool(np.linalg.norm(gyro) < STILL_GYRO_RAD_S and np.linalg.norm(lacc) < STILL_ACCEL_M_S2)
