@@ -23,9 +23,10 @@ wrist when following began. Spread and modes are still read off the estimate; a 
 leave the workspace slides along its wall instead (as a mouse pointer does at the screen's edge: a
 move back comes back at once, where a hold would wait for the person to undo all of it); where the
 moved wrist and the estimate part by more than :data:`REANCHOR_M`, the moves start again from the
-estimate. The
-estimate's own moves err by about a guiding move's size, dead reckoning's by a quarter of it
-(6.8 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``). ``follow="places"``
+estimate. The estimate's own moves err by about a guiding move's size, dead reckoning's by a
+quarter of it (6.8 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``), and with
+them the intervention's virtual people place their cube 1.0 cm from the square's centre in 21 s,
+against 2.6 cm in 38 s following places (``experiments/intervention.py``). ``follow="places"``
 follows the estimate itself, as the seed paper does.
 
 What is geometrically safe (the table, the tray) and how fast the tool may move is the scene's
