@@ -26,8 +26,9 @@ moved wrist and the estimate part by more than :data:`REANCHOR_M`, the moves sta
 estimate. The estimate's own moves err by about a guiding move's size, dead reckoning's by a
 quarter of it (6.8 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``), and with
 them the intervention's virtual people place their cube 1.0 cm from the square's centre in 21 s,
-against 2.6 cm in 38 s following places with the model shipped before (``experiments/intervention.py``). ``follow="places"``
-follows the estimate itself, as the seed paper does.
+against 2.6 cm in 38 s following places with the model shipped before
+(``experiments/intervention.py``). ``follow="places"`` follows the estimate itself, as the seed
+paper does.
 
 What is geometrically safe (the table, the tray) and how fast the tool may move is the scene's
 business (:meth:`watchdemo.envs.intervention.InterventionScene.safe_target`); the gate decides
