@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+from watchdemo.live.follow import FOLLOW_MODES
+
 RESULTS = Path(__file__).with_name("results")
 PAPER = {"time_s_mean": 22.8, "time_s_std": 7.3, "distance_cm_mean": 2.09, "distance_cm_std": 0.97, "success_rate": 1.0}
 
@@ -31,7 +33,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=100)
     parser.add_argument("--snr", type=float, default=20.0)
     parser.add_argument("--noise", default="pink")
-    parser.add_argument("--follow", default="moves", help="what the robot follows: moves (default) or places")
+    parser.add_argument("--follow", choices=FOLLOW_MODES, default="moves", help="what the robot follows (default: moves)")
     parser.add_argument("--name", default="intervention", help="results file stem")
     args = parser.parse_args()
 

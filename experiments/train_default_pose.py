@@ -13,7 +13,7 @@ subjects of the same styles.
 The defaults reproduce the shipped model: 400 subjects, a third in each motion style, 360 epochs
 with the learning rate annealed along a cosine to 5% (39 minutes here). With 240 epochs at a
 constant rate the validation loss was still falling (0.204 at the end, against 0.193), and the
-model was 0.4-0.6 cm worse everywhere (6.4 cm on reaching, 7.0 on recorded, 4.0 on demos, against
+model was 0.3-0.6 cm worse everywhere (6.4 cm on reaching, 7.0 on recorded, 4.0 on demos, against
 6.0, 6.8, 3.4). The model shipped before, trained on ``reaching`` alone (200 subjects), was as good
 on reaching and 11 cm worse on the recorded postures (``experiments/results/motion_styles.md``).
 """

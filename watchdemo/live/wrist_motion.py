@@ -41,8 +41,9 @@ STILL_S = 0.15
 STILL_GYRO_RAD_S = 0.1
 #: Linear acceleration, averaged over :data:`STILL_S`, under which the wrist may be still, m/s^2
 #: (per datagram the noise is 0.05-0.2, too much to judge one datagram by). The three were chosen
-#: on the intervention's tuning seeds 3-8 (``experiments/relative_moves.py``): 0.1-0.25 s, 0.1-0.15
-#: rad/s and 0.3-0.5 m/s^2 all end moves 1.4-1.5 cm off; tighter ones miss the start of moves.
+#: in an ad-hoc sweep over the intervention's tuning seeds 3-8 (``experiments/relative_moves.py``'s
+#: moves): at 0.1 rad/s, 0.1-0.25 s and 0.3-0.5 m/s^2 all end moves 1.4-1.6 cm off (0.15-0.2
+#: rad/s: 1.5-2.3; the tighter 0.12-0.2 m/s^2: 1.8-2.8).
 STILL_ACCEL_M_S2 = 0.3
 
 

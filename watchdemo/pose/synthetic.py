@@ -11,7 +11,8 @@ nor any of its motion or noise, is ever seen in training:
 
 Each subject makes a calibrated recording of natural random arm motion over the whole reachable
 space (in one of the motion styles, :attr:`SyntheticSpec.styles`) and, optionally, one of
-reach-and-place demonstrations to shelf goals from a slightly varied standing place. Subject seed ``s`` simulates its recordings with seeds ``2 s`` and ``2 s + 1``.
+reach-and-place demonstrations to shelf goals from a slightly varied standing place. Subject seed
+``s`` simulates its recordings with seeds ``2 s`` and ``2 s + 1``.
 """
 
 from __future__ import annotations

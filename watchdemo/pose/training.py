@@ -6,7 +6,8 @@ An epoch may be a random subset of the training rows (``rows_per_epoch``) so tha
 looks often on large data sets, and a wall-clock budget (``max_minutes``) bounds training on a busy
 CPU. Gradients are clipped to norm 1 (an addition to the paper's settings: LSTM training on these
 data otherwise blows up now and then); ``final_lr_fraction`` anneals the learning rate along a cosine
-(another addition, for long runs whose validation loss is still falling at a constant rate). Validation subjects must not be training subjects: the caller
+(another addition, for long runs whose validation loss is still falling at a constant rate).
+Validation subjects must not be training subjects: the caller
 splits by subject.
 
 Window models learn from one window per labelled row. Stateful LSTMs learn from chunks of
