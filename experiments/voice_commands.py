@@ -1,6 +1,6 @@
 """Offline voice commands on synthetic speech: recognition per phrase, confusions, false commands.
 
-Speech is espeak-ng (:mod:`watchdemo.sim.speech`), each phrase in several voices and speeds, said
+Speech is espeak-ng's and flite's (:mod:`watchdemo.sim.speech`), each phrase in several voices and speeds, said
 on its own with 0.8-1.6 s between phrases, over white, pink or babble noise at 20, 10 and 5 dB SNR
 (in the recogniser's band), then recognised by :mod:`watchdemo.record.voice` from the 44 kHz track
 as the watch streams it. Two disjoint sets:
@@ -48,8 +48,10 @@ from watchdemo.sim.speech import NOISE_KINDS, Utterance, speech_track, synthesiz
 from scipy.optimize import minimize  # noqa: E402
 
 RESULTS = ROOT / "experiments" / "results" / "voice_commands.json"
-TUNING_VOICES = ("en-us", "en-gb", "en-gb-scotland", "en-029", "en-us+f3", "en-gb+f2")
-HELD_OUT_VOICES = ("en-gb-x-rp", "en-us-nyc", "en-gb-x-gbclan", "en-gb-x-gbcwmd", "en-us+m3", "en-029+f4")
+#: Six espeak-ng voices and two of flite's each (flite's recorded speakers are nearer real speech).
+TUNING_VOICES = ("en-us", "en-gb", "en-gb-scotland", "en-029", "en-us+f3", "en-gb+f2", "flite:awb", "flite:kal16")
+HELD_OUT_VOICES = ("en-gb-x-rp", "en-us-nyc", "en-gb-x-gbclan", "en-gb-x-gbcwmd", "en-us+m3", "en-029+f4",
+                   "flite:slt", "flite:rms")
 SPEEDS_WPM = (130, 160, 190)
 #: The tuning set's speeds, as the held-out set's: with one (160 wpm, 18 utterances of each phrase)
 #: the confidence's phrase offsets and the per-phrase thresholds followed single utterances.
@@ -188,6 +190,7 @@ def score(tracks: list[Track], heard_of) -> dict:
     extra = 0
     by_snr: dict[str, list[int]] = {}
     by_noise: dict[str, list[int]] = {}
+    by_synthesiser: dict[str, list[int]] = {}
     for track in tracks:
         heard = sorted(heard_of(track), key=lambda h: h[1])
         used = set()
@@ -198,7 +201,9 @@ def score(tracks: list[Track], heard_of) -> dict:
             got = heard[over[0]][0] if over else "nothing"
             extra += max(len(over) - 1, 0)
             confusion[u.text][got] = confusion[u.text].get(got, 0) + 1
-            for table, key in ((by_snr, f"{track.snr_db:g} dB"), (by_noise, track.noise)):
+            synthesiser = "flite" if u.voice.startswith("flite:") else "espeak-ng"
+            for table, key in ((by_snr, f"{track.snr_db:g} dB"), (by_noise, track.noise), (by_synthesiser, synthesiser),
+                               (by_snr, f"{synthesiser} {track.snr_db:g} dB")):
                 table.setdefault(key, [0, 0])
                 table[key][0] += got == u.text
                 table[key][1] += 1
@@ -211,6 +216,7 @@ def score(tracks: list[Track], heard_of) -> dict:
         "per_phrase": {p: round(row.get(p, 0) / max(sum(row.values()), 1), 4) for p, row in confusion.items()},
         "per_snr": {k: round(a / b, 4) for k, (a, b) in by_snr.items()},
         "per_noise": {k: round(a / b, 4) for k, (a, b) in by_noise.items()},
+        "per_synthesiser": {k: round(a / b, 4) for k, (a, b) in by_synthesiser.items()},
         "wrong_phrase": sum(n for p, row in confusion.items() for q, n in row.items() if q not in (p, "nothing")),
         "extra_detections": extra,
         "confusion": confusion,
@@ -379,7 +385,7 @@ def main() -> int:
         for method in methods:
             r = report[name][method]
             print(f"{name:>8} {method:<24} recognised {100 * r['recognised']:5.1f}% of {r['utterances']}  "
-                  f"per SNR {r['per_snr']}  per noise {r['per_noise']}  wrong phrase {r['wrong_phrase']}  "
+                  f"per SNR {r['per_snr']}  per noise {r['per_noise']}  per synthesiser {r['per_synthesiser']}  wrong phrase {r['wrong_phrase']}  "
                   f"false {r['false']['per_10_min']:.2f}/10 min ({r['false']['false_commands']} in {r['false']['minutes']:.1f} min)")
     module = f"grammar_false_cost_{MODULE_FALSE_COST:g}"
     print(f"recognize(): {report['ms_per_utterance']} ms per decoded utterance")

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Set up watchdemo on a fresh Debian or Ubuntu machine: the system libraries that offscreen MuJoCo
-# rendering needs (MUJOCO_GL=egl) and espeak-ng (the virtual person's voice), then a virtual environment
+# rendering needs (MUJOCO_GL=egl) and espeak-ng and flite (the virtual person's voices), then a virtual environment
 # .venv with the package (editable) and its test tools. Safe to run again, and quick then: it reinstalls only when pyproject.toml changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# EGL for offscreen MuJoCo rendering; espeak-ng for the virtual person's voice (watchdemo watch --say).
-packages=(libegl1 libgl1 libegl-mesa0 espeak-ng)
+# EGL for offscreen MuJoCo rendering; espeak-ng and flite for the virtual person's voices (watchdemo watch --say).
+packages=(libegl1 libgl1 libegl-mesa0 espeak-ng flite)
 if ! dpkg -s "${packages[@]}" >/dev/null 2>&1; then
     sudo=""
     if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi

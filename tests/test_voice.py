@@ -46,6 +46,24 @@ def test_each_command_is_heard_at_its_time(recognizer):
         assert abs(h.start_s - u.t_s) <= PAD_S + 0.02  # the phrase can take in the padding (PAD_S)
 
 
+def test_flite_voices_speak_at_their_pace_and_are_heard(recognizer):
+    from watchdemo.sim.speech import BABBLE_TEXT, FLITE_VOICES, synthesize
+
+    slow, fast = (len(synthesize(BABBLE_TEXT[0], "flite:rms", wpm)) for wpm in (130, 190))
+    assert 1.4 < slow / fast < 1.52  # 190/130 = 1.46
+    said = [Utterance(0.8 + 2.0 * i, phrase, voice) for i, (phrase, voice) in enumerate(zip(COMMANDS, FLITE_VOICES))]
+    heard = hear(speech_track(said, 9.0, snr_db=20, noise_kind="pink", seed=5), RATE, recognizer)
+    assert [h.phrase for h in heard] == list(COMMANDS)
+
+
+def test_an_unknown_flite_voice_is_refused_in_one_line():
+    from watchdemo.core.errors import UserError
+    from watchdemo.sim.speech import synthesize
+
+    with pytest.raises(UserError, match="flite has no voice 'nobody': use one of flite:slt, flite:rms"):
+        synthesize("stop", "flite:nobody")
+
+
 def test_markers_are_heard_in_white_noise_at_10_db(recognizer):
     from watchdemo.record.voice import FEATURES, MARKER_PHRASES
 
@@ -77,28 +95,40 @@ def test_garbled_or_missing_audio_never_gives_a_command(recognizer):
     assert [h.phrase for h in hear(datagram_samples(datagrams), RATE, recognizer)] == ["follow me"]
 
 
-def test_blockwise_resampling_equals_one_pass():
-    from scipy.signal import resample_poly
+def test_the_microphone_stream_in_datagrams_equals_one_pass_over_the_recording():
+    """What live decodes (datagram by datagram) is what `watchdemo voice` decodes, sample for sample."""
+    import soxr
 
-    samples = (np.random.default_rng(1).standard_normal(3 * RATE + 7) * 3000).astype(np.int16)
-    whole = np.clip(np.round(resample_poly(samples.astype(float), 4, 11)), -32768, 32767).astype(np.int16)
-    np.testing.assert_array_equal(to_16k(samples, RATE), whole)
+    from watchdemo.record.microphone import MicrophoneStream, denoise
+
+    samples = speech_track([Utterance(1.0, "stop"), Utterance(2.5, "go back")], 4.0, snr_db=5, noise_kind="pink", seed=6)
+    heard = to_16k(samples, RATE)
+    assert len(heard) == 4 * 16000
+    np.testing.assert_array_equal(heard, np.clip(np.round(soxr.resample(samples.astype(np.float32), RATE, 16000)), -32768, 32767))
+    stream = MicrophoneStream(RATE)
+    parts = [stream.push(samples[start : start + 1024]) for start in range(0, len(samples), 1024)]
+    parts.append(stream.push(np.zeros(0, np.int16), last=True))
+    np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), heard)
+    np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), denoise(heard))
 
 
-def test_blockwise_denoising_equals_one_pass():
-    from watchdemo.record.voice import _subtract, denoise
+def test_denoised_speech_lines_up_with_the_speech_heard():
+    from watchdemo.record.microphone import denoise
 
-    samples = speech_track([Utterance(20.0, "stop"), Utterance(31.0, "go back")], 70.0, snr_db=5, noise_kind="pink", seed=6)
-    samples = to_16k(samples, RATE)  # 70 s: three blocks
-    whole = np.clip(np.round(_subtract(samples.astype(float))), -32768, 32767).astype(np.int16)
-    np.testing.assert_array_equal(denoise(samples), whole)
+    heard = to_16k(speech_track([Utterance(1.0, "open gripper")], 3.0, snr_db=20, noise_kind="white", seed=3), RATE)
+    cleaned = denoise(heard).astype(float)
+    lags = range(-200, 201)
+    match = [np.dot(cleaned[200 + lag : len(cleaned) - 200 + lag], heard[200:-200].astype(float)) for lag in lags]
+    assert abs(lags[int(np.argmax(match))]) <= 2  # RNNoise's two frames of delay are taken out
 
 
 def test_denoising_takes_out_steady_noise_and_keeps_the_speech():
-    from watchdemo.record.voice import denoise
+    from watchdemo.record.microphone import denoise
     from watchdemo.sim.speech import synthesize
 
-    track = to_16k(speech_track([Utterance(2.0, "open gripper")], 8.0, snr_db=5, noise_kind="white", seed=7), RATE)
+    said = [Utterance(2.0, "open gripper")]
+    track = to_16k(speech_track(said, 8.0, snr_db=5, noise_kind="white", seed=7), RATE)
+    speech = to_16k(speech_track(said, 8.0, snr_db=200, seed=7), RATE).astype(float)
     cleaned = denoise(track).astype(float)
     spoken = slice(2 * 16000, int((2.0 + len(synthesize("open gripper")) / RATE) * 16000))
     quiet = slice(4 * 16000, 7 * 16000)
@@ -106,9 +136,11 @@ def test_denoising_takes_out_steady_noise_and_keeps_the_speech():
     def db(x):
         return 10 * np.log10(np.mean(np.square(x)))
 
-    # Mild on purpose (OVER_SUBTRACTION): 4 dB of the noise goes, under 1 dB of speech and noise together.
-    assert db(cleaned[quiet]) < db(track[quiet].astype(float)) - 3
-    assert db(cleaned[spoken]) > db(track[spoken].astype(float)) - 1.5
+    # RNNoise takes the noise between words out almost entirely, and keeps the words: at 5 dB SNR
+    # the words come out nearer the speech alone than the noisy track was.
+    assert db(cleaned[quiet]) < db(track[quiet].astype(float)) - 20
+    assert abs(db(cleaned[spoken]) - db(speech[spoken])) < 1.5
+    assert db(cleaned[spoken] - speech[spoken]) < db(track[spoken] - speech[spoken]) - 1
 
 
 def test_voice_cli_reads_a_wav_of_another_rate(tmp_path, capsys):

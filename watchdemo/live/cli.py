@@ -146,7 +146,7 @@ def _live(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------------------------ intervention
 def _register_intervention(subparsers: argparse._SubParsersAction) -> None:
-    from watchdemo.sim.speech import NOISE_KINDS
+    from watchdemo.sim.speech import NOISE_KINDS, VOICES
 
     parser = subparsers.add_parser(
         "intervention",
@@ -164,7 +164,9 @@ def _register_intervention(subparsers: argparse._SubParsersAction) -> None:
                         help="with virtual people (required: a real person runs 'watchdemo live')")
     parser.add_argument("--runs", type=positive_int, default=20, help="runs, one virtual person each (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="first person's seed; run k uses SEED+k (default: %(default)s)")
-    parser.add_argument("--voice", default=None, help="espeak-ng voice of every person (default: one per person, drawn)")
+    parser.add_argument("--voice", choices=VOICES, default=None, metavar="VOICE",
+                        help="the voice of every person: espeak-ng's (en-us, en-gb, ...) or flite's (flite:slt, ...);"
+                             " default: one per person, drawn")
     parser.add_argument("--snr", type=float, default=20.0, metavar="DB", help="speech to noise, dB (default: %(default)s)")
     parser.add_argument("--noise", choices=NOISE_KINDS, default="pink", help="room noise (default: %(default)s)")
     parser.add_argument("--model", default=None, metavar="MODEL.pt", help="pose model (default: the shipped one)")

@@ -5,7 +5,9 @@ interpreter: run in the recorder's loop it would delay the pose of every datagra
 meanwhile. So the audio goes to a separate process (:class:`VoiceListener`), which runs the same
 recogniser as ``watchdemo voice`` (:mod:`watchdemo.record.voice`) over a sliding window:
 
-1. Keep the last :data:`WINDOW_S` of audio, with the host time each datagram arrived.
+1. Resample and denoise each datagram as it comes (:class:`~watchdemo.record.microphone.MicrophoneStream`,
+   the same stream the offline recogniser runs), keeping the last :data:`WINDOW_S` of both, with the
+   host time each datagram arrived.
 2. Every :data:`STEP_S` of new audio, cut the window into utterances as the offline recogniser does.
 3. Decode each utterance that ended at least :data:`SETTLE_S` before the window's end (its end is
    final: the running floor and the bridging of gaps can no longer change it) and that was not
@@ -53,58 +55,64 @@ class SlidingRecognizer:
     """Steps 1-3 of the module docstring, in whatever process runs it."""
 
     def __init__(self, recognizer: Any | None = None):
+        from watchdemo.record.microphone import MicrophoneStream
         from watchdemo.record.voice import Recognizer
 
         self.recognizer = recognizer or Recognizer()
-        self._chunks: list[np.ndarray] = []
-        self._arrivals: list[tuple[int, int]] = []  # (first sample's index, receive_ns) per datagram
-        self._first = 0  # absolute index of the window's first sample
-        self._total = 0  # samples received
+        self._microphone = MicrophoneStream(protocol.AUDIO_SAMPLE_RATE_HZ)
+        self._heard = np.zeros(0, np.int16)  # the window at 16 kHz, as heard
+        self._cleaned = np.zeros(0, np.int16)  # the same, denoised (trails by a few frames)
+        self._arrivals: list[tuple[int, int]] = []  # (first sample's index at 44 kHz, receive_ns) per datagram
+        self._first_s = 0.0  # absolute seconds of the window's first sample
+        self._total = 0  # samples received (44 kHz)
         self._looked_at = 0
         self._decoded_until_s = -np.inf  # absolute seconds: utterances ending before it are done
 
     def push(self, receive_ns: int, samples: np.ndarray) -> list[HeardCommand]:
         """Add one datagram's samples; return the phrases that became final."""
         self._arrivals.append((self._total, int(receive_ns)))
-        self._chunks.append(np.asarray(samples, dtype=np.int16))
         self._total += len(samples)
-        rate = protocol.AUDIO_SAMPLE_RATE_HZ
-        if self._total - self._looked_at < STEP_S * rate:
+        self._add(*self._microphone.push(np.asarray(samples, dtype=np.int16)))
+        if self._total - self._looked_at < STEP_S * protocol.AUDIO_SAMPLE_RATE_HZ:
             return []
         self._looked_at = self._total
-        window = np.concatenate(self._chunks)
-        excess = len(window) - int(WINDOW_S * rate)
-        if excess > 0:
-            window = window[excess:]
-            self._first += excess
-            self._chunks = [window]
-            self._arrivals = [a for a in self._arrivals if a[0] + 4096 > self._first]
-        return self._look(window, SETTLE_S)
+        return self._look(SETTLE_S)
 
     def flush(self) -> list[HeardCommand]:
         """The stream has ended: decode what is left, up to its very end."""
-        if not self._chunks:
+        if self._total == 0:
             return []
-        return self._look(np.concatenate(self._chunks), 0.0)
+        self._add(*self._microphone.push(np.zeros(0, np.int16), last=True))
+        return self._look(0.0)
 
-    def _look(self, window: np.ndarray, settle_s: float) -> list[HeardCommand]:
-        from watchdemo.record.voice import PAD_S, RATE_HZ, denoise, to_16k, utterances
+    def _add(self, heard: np.ndarray, cleaned: np.ndarray) -> None:
+        """Append the microphone's new 16 kHz samples and keep the last :data:`WINDOW_S` of them."""
+        from watchdemo.record.microphone import RATE_HZ
 
-        samples = to_16k(window, protocol.AUDIO_SAMPLE_RATE_HZ)
-        origin_s = self._first / protocol.AUDIO_SAMPLE_RATE_HZ
-        final_before = len(samples) / RATE_HZ - settle_s
-        pieces = [(start_s, end_s) for start_s, end_s in utterances(samples)
-                  if end_s <= final_before and origin_s + start_s > self._decoded_until_s and start_s >= PAD_S]
-        if not pieces:
-            return []
-        cleaned = denoise(samples)
+        self._heard = np.concatenate([self._heard, heard])
+        self._cleaned = np.concatenate([self._cleaned, cleaned])
+        excess = len(self._heard) - int(WINDOW_S * RATE_HZ)
+        if excess > 0:
+            self._heard, self._cleaned = self._heard[excess:], self._cleaned[excess:]
+            self._first_s += excess / RATE_HZ
+            first = int(self._first_s * protocol.AUDIO_SAMPLE_RATE_HZ)
+            self._arrivals = [a for a in self._arrivals if a[0] + 4096 > first]
+
+    def _look(self, settle_s: float) -> list[HeardCommand]:
+        from watchdemo.record.voice import PAD_S, RATE_HZ, utterances
+
+        final_before = len(self._heard) / RATE_HZ - settle_s
+        denoised_until = len(self._cleaned) / RATE_HZ - (PAD_S if settle_s else 0.0)
+        pieces = [(start_s, end_s) for start_s, end_s in utterances(self._heard)
+                  if end_s <= min(final_before, denoised_until) and self._first_s + start_s > self._decoded_until_s
+                  and start_s >= PAD_S]
         heard = []
         for start_s, end_s in pieces:
-            self._decoded_until_s = origin_s + end_s
-            found = self.recognizer.hear_piece(cleaned, start_s, end_s)
+            self._decoded_until_s = self._first_s + end_s
+            found = self.recognizer.hear_piece(self._cleaned, start_s, end_s)
             if found is not None:
-                heard.append(HeardCommand(found.phrase, float(found.margin), self._host_ns(origin_s + found.start_s),
-                                          self._host_ns(origin_s + found.end_s), time.time_ns()))
+                heard.append(HeardCommand(found.phrase, float(found.margin), self._host_ns(self._first_s + found.start_s),
+                                          self._host_ns(self._first_s + found.end_s), time.time_ns()))
         return heard
 
     def _host_ns(self, seconds: float) -> int:

@@ -4,15 +4,14 @@ The paper's four robot commands (:data:`COMMANDS`) and three recording markers (
 found in 16-bit PCM of any rate (the watch sends 44,000 Hz) in five steps, chosen on synthetic
 speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice_commands.py``:
 
-1. Resample to pocketsphinx's 16 kHz (``scipy.signal.resample_poly``, in blocks).
+1. Resample to pocketsphinx's 16 kHz (libsoxr, :mod:`watchdemo.record.microphone`).
 2. Cut the audio into utterances by energy (:func:`utterances`): 10 ms frames whose 250-4000 Hz
    energy is :data:`RISE_DB` above the running median of the last and next 1.5 s. The median
    follows steady noise and babble alike, where a fixed or low-percentile floor lets babble merge
    everything into one long piece. Commands are said on their own, so pieces longer than
    :data:`MAX_UTTERANCE_S` are ordinary speech and are not decoded.
-3. Take the noise out (:func:`denoise`): spectral subtraction against the running minimum of
-   each frequency's power over :data:`NOISE_WINDOW_S`. The cutting of step 2 still sees the audio
-   as it came.
+3. Take the noise out (:func:`~watchdemo.record.microphone.denoise`: RNNoise). The cutting of
+   step 2 still sees the audio as it came.
 4. Decode each utterance, with :data:`PAD_S` either side, three times: against a grammar of the
    phrases (which phrase fits best, and where), against the same grammar without that phrase (the
    best rival), and against any sequence of phones (what else it could have been).
@@ -42,9 +41,9 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, percentile_filter, uniform_filter1d
-from scipy.signal import resample_poly
 
 from watchdemo.record import protocol
+from watchdemo.record.microphone import RATE_HZ, denoise, to_16k
 
 #: The paper's robot commands.
 COMMANDS = ("stop", "follow me", "open gripper", "go back")
@@ -65,8 +64,6 @@ MARKER_PHRASES = {kind: phrase for phrase, kind in MARKERS.items()}
 PHRASES = COMMANDS + tuple(MARKERS)
 #: Pronunciations beyond the dictionary's: British "stop" (the dictionary has only American AA).
 EXTRA_PRONUNCIATIONS = {"stop": ("S T AO P",)}
-#: pocketsphinx's sample rate.
-RATE_HZ = 16_000
 
 #: Energy frames, seconds (pocketsphinx's own frame rate).
 FRAME_S = 0.01
@@ -92,19 +89,6 @@ PAD_S = 0.3
 #: Beam widths of the grammar search: with the defaults (1e-48) the right phrase is pruned for voices
 #: far from the acoustic model's (measured while developing: British "stop" came out as "open").
 GRAMMAR_BEAMS = {"beam": 1e-80, "wbeam": 1e-60, "pbeam": 1e-80}
-#: Spectral subtraction before decoding (:func:`denoise`): noise power is the running minimum of the
-#: smoothed power spectrum over this many seconds, per frequency, times :data:`NOISE_BIAS`.
-NOISE_WINDOW_S = 3.0
-#: The minimum of smoothed noise power lies below its mean; this brings it back up.
-NOISE_BIAS = 1.5
-#: Subtracted noise power, in multiples of its estimate (over-subtraction), and the least gain left.
-#: Measured while developing, best phrase with nothing rejected, 252 tuning-voice utterances at
-#: 130/160/190 wpm: 84.1% without it (100/83/69% at 20/10/5 dB SNR), 88.1% with 3 x and 0.1
-#: (97/91/77%); 2 x gave 86%, 4 x 80%, a Wiener filter 82-85%; pocketsphinx's own ``remove_noise``
-#: and batch CMN changed nothing. Mild: it takes 3-4 dB of white or pink noise out between words
-#: at 5 dB SNR and under 1 dB where speech is, and nothing of babble (tests/test_voice.py).
-OVER_SUBTRACTION = 3.0
-GAIN_FLOOR = 0.1
 #: The features of an utterance that the confidence weighs (:data:`CONFIDENCE_WEIGHTS`): grammar
 #: score over the phone loop's and over the best other phrase's, per frame (log base 1.0001, capped
 #: at 20); how far the phrase's length is from its usual (|log ratio| to :data:`EXPECTED_FRAMES`);
@@ -138,10 +122,6 @@ THRESHOLDS = {
 
 _LOG_BASE = math.log(1.0001)
 _CAP = 20.0  # features over a rival are capped here (log base 1.0001 per frame)
-_STFT_SIZE = 512  # spectral subtraction's frames, samples (32 ms)
-_DENOISE_BLOCK_S = 30  # seconds per block of spectral subtraction
-_RESAMPLE_BLOCK = 11 * 4096  # input samples per resampling block at 44 kHz
-_RESAMPLE_CONTEXT = 11 * 64  # context either side of a block: more than the filter's half length
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,29 +143,6 @@ class Heard:
     features: tuple[float, ...] = ()
 
 
-def to_16k(samples: np.ndarray, rate_hz: int) -> np.ndarray:
-    """Int16 PCM at ``rate_hz`` resampled to 16 kHz, in blocks (a session's hour fits in memory).
-
-    Each block is filtered with context on both sides, so the result equals one whole resampling.
-    """
-    samples = np.asarray(samples, dtype=np.int16)
-    if rate_hz == RATE_HZ:
-        return samples.copy()
-    gcd = math.gcd(RATE_HZ, int(rate_hz))
-    up, down = RATE_HZ // gcd, int(rate_hz) // gcd
-    block = max(_RESAMPLE_BLOCK // down, 1) * down
-    context = max(_RESAMPLE_CONTEXT // down, 1) * down
-    out = []
-    for start in range(0, len(samples), block):
-        lo = max(start - context, 0)
-        piece = resample_poly(samples[lo : start + block + context].astype(np.float64), up, down)
-        first = (start - lo) * up // down
-        end = min(start + block, len(samples))
-        out.append(piece[first : first + -(-end * up // down) - start * up // down])  # as many as one pass gives
-    joined = np.concatenate(out) if out else np.zeros(0)
-    return np.clip(np.round(joined), -32768, 32767).astype(np.int16)
-
-
 def utterances(samples_16k: np.ndarray) -> list[tuple[float, float]]:
     """The pieces of speech short enough to be commands, as (start, end) seconds (see step 2)."""
     width = int(RATE_HZ * FRAME_S)
@@ -203,45 +160,6 @@ def utterances(samples_16k: np.ndarray) -> list[tuple[float, float]]:
     edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
     pieces = [(a * FRAME_S, b * FRAME_S) for a, b in zip(edges[::2], edges[1::2])]
     return [(a, b) for a, b in pieces if MIN_UTTERANCE_S <= b - a <= MAX_UTTERANCE_S]
-
-
-def denoise(samples_16k: np.ndarray) -> np.ndarray:
-    """Spectral subtraction (see :data:`OVER_SUBTRACTION`), in blocks, so a session's hour fits in memory.
-
-    512-sample frames, hop 256, square-root Hann windows (so the frames add back up exactly); each
-    block is processed with :data:`NOISE_WINDOW_S` of context either side, so the result equals one
-    pass over the whole audio.
-    """
-    samples = np.asarray(samples_16k, dtype=np.int16)
-    hop = _STFT_SIZE // 2
-    context = int(np.ceil((NOISE_WINDOW_S + 0.5) * RATE_HZ / hop)) * hop
-    block = _DENOISE_BLOCK_S * RATE_HZ // hop * hop
-    out = np.zeros(len(samples), np.int16)
-    for start in range(0, len(samples), block):
-        lo, hi = max(start - context, 0), min(start + block + context, len(samples))
-        cleaned = _subtract(samples[lo:hi].astype(np.float64))
-        out[start : min(start + block, len(samples))] = cleaned[start - lo : start - lo + block]
-    return out
-
-
-def _subtract(x: np.ndarray) -> np.ndarray:
-    """Spectral subtraction of one block (float samples), int-valued floats out."""
-    size, hop = _STFT_SIZE, _STFT_SIZE // 2
-    window = np.sqrt(np.hanning(size + 1)[:size])
-    padded = np.concatenate([np.zeros(size), x, np.zeros(size)])
-    count = (len(padded) - size) // hop + 1
-    index = np.arange(size)[None, :] + hop * np.arange(count)[:, None]
-    spectrum = np.fft.rfft(padded[index] * window, axis=1)
-    power = np.abs(spectrum) ** 2
-    smooth = uniform_filter1d(power, 5, axis=0)
-    floor = minimum_filter1d(smooth, int(NOISE_WINDOW_S * RATE_HZ / hop), axis=0, mode="nearest") * NOISE_BIAS
-    floor = uniform_filter1d(floor, 9, axis=0)
-    gain = np.sqrt(np.maximum(1.0 - OVER_SUBTRACTION * floor / np.maximum(power, 1e-9), GAIN_FLOOR**2))
-    frames = np.fft.irfft(spectrum * gain, size, axis=1) * window
-    out = np.zeros(len(padded))
-    out[: count * hop].reshape(count, hop)[:] += frames[:, :hop]
-    out[hop : (count + 1) * hop].reshape(count, hop)[:] += frames[:, hop:]
-    return np.clip(np.round(out[size : size + len(x)]), -32768, 32767)
 
 
 class Recognizer:

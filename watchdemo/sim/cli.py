@@ -94,12 +94,12 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
                         help="also stream the microphone to the audio port: room noise, and what --say says")
     parser.add_argument("--audio-port", type=port_number, default=AUDIO_PORT, metavar="PORT",
                         help="audio port on the --to host (default: %(default)s)")
-    voice = parser.add_argument_group("the virtual person's voice (espeak-ng; implies --audio)")
+    voice = parser.add_argument_group("the virtual person's voice (espeak-ng or flite; implies --audio)")
     voice.add_argument("--say", type=said, default=None, metavar="T:PHRASE,...",
                        help="phrases to say and when, seconds from the stream's start, e.g. '2.0:stop,5.5:follow me'")
     voice.add_argument("--say-markers", action="store_true",
                        help="a shelf task: say the demo markers ('begin recording' before each placement, 'finish recording' after)")
-    voice.add_argument("--voice", choices=VOICES, default="en-us", help="espeak-ng voice (default: %(default)s)")
+    voice.add_argument("--voice", choices=VOICES, default="en-us", help="espeak-ng voice, or flite:slt|rms|awb|kal16 (default: %(default)s)")
     voice.add_argument("--speech-rate", type=int, default=160, metavar="WPM",
                        help="speaking rate, words per minute (default: %(default)s)")
     voice.add_argument("--snr", type=float, default=20.0, metavar="DB",

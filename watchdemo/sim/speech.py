@@ -1,4 +1,4 @@
-"""The virtual person's voice: phrases spoken by ``espeak-ng``, mixed with noise into a microphone track.
+"""The virtual person's voice: phrases spoken by ``espeak-ng`` or ``flite``, mixed with noise into a microphone track.
 
 What the watch's microphone would pick up while someone gives the robot spoken commands: each
 phrase is synthesised once per (text, voice, speed) and process (an in-memory cache; nothing is
@@ -17,8 +17,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import io
+import os
 import shutil
 import subprocess
+import tempfile
 import wave
 from typing import Sequence
 
@@ -34,11 +36,21 @@ BAND_RATE_HZ = 16_000
 SPEECH_RMS = 0.05
 #: Noise kinds :func:`noise` makes.
 NOISE_KINDS = ("white", "pink", "babble")
-#: English espeak-ng voices, with variants for female and other timbres.
-VOICES = (
+#: English espeak-ng voices, with variants for female and other timbres: formant synthesis, the
+#: least like a person.
+ESPEAK_VOICES = (
     "en-us", "en-gb", "en-gb-scotland", "en-029", "en-gb-x-rp", "en-us-nyc", "en-gb-x-gbclan",
     "en-gb-x-gbcwmd", "en-us+f3", "en-gb+f2", "en-us+m3", "en-029+f4",
 )
+#: flite's English voices (CMU, Debian's ``flite``), named ``flite:<voice>``: four recorded speakers,
+#: American female and male (slt, rms, kal16, a diphone voice) and Scottish male (awb), synthesised
+#: from their recordings, so nearer real speech than espeak-ng's formants.
+FLITE_VOICES = ("flite:slt", "flite:rms", "flite:awb", "flite:kal16")
+#: Every voice :func:`synthesize` speaks.
+VOICES = ESPEAK_VOICES + FLITE_VOICES
+#: flite's own pace (duration stretch 1) in espeak-ng's words per minute: its voices read the babble
+#: sentences as fast as espeak-ng's ``en-us`` does at 145 (rms) to 185 (kal16) wpm, 163 on average.
+FLITE_WPM = 165
 #: What the babble talkers read (ordinary speech with no command words in it).
 BABBLE_TEXT = (
     "I left my umbrella on the bus this morning and had to walk home in the rain.",
@@ -69,8 +81,9 @@ class Utterance:
     Attributes:
         t_s: when the phrase starts (its first sound), seconds from the start of the track.
         text: what is said.
-        voice: an espeak-ng voice, e.g. ``en-gb`` or ``en-us+f3`` (see :data:`VOICES`).
-        speed_wpm: speaking rate, words per minute (espeak-ng's default is 175).
+        voice: an espeak-ng voice, e.g. ``en-gb`` or ``en-us+f3``, or a flite one, e.g. ``flite:slt``
+            (see :data:`VOICES`).
+        speed_wpm: speaking rate, words per minute (espeak-ng's default is 175; flite's own pace is :data:`FLITE_WPM`).
     """
 
     t_s: float
@@ -79,41 +92,69 @@ class Utterance:
     speed_wpm: int = 160
 
 
-def require_espeak() -> str:
-    """The path of ``espeak-ng``; :class:`UserError` if it is not installed."""
-    path = shutil.which("espeak-ng")
+def require(program: str) -> str:
+    """The path of ``program`` (espeak-ng or flite); :class:`UserError` if it is not installed."""
+    path = shutil.which(program)
     if path is None:
-        raise UserError("espeak-ng is not installed (apt-get install espeak-ng; scripts/setup.sh installs it)")
+        raise UserError(f"{program} is not installed (apt-get install {program}; scripts/setup.sh installs it)")
     return path
 
 
 @functools.lru_cache(maxsize=1024)
 def synthesize(text: str, voice: str = "en-us", speed_wpm: int = 160) -> np.ndarray:
-    """``text`` spoken by espeak-ng: float32 at 44,000 Hz, active-speech RMS 1, silence trimmed.
+    """``text`` spoken in ``voice``: float32 at 44,000 Hz, active-speech RMS 1, silence trimmed.
 
     Cached per process (the array is read-only), so a benchmark's thousand utterances of a few
-    phrases run espeak-ng once per phrase, voice and speed.
+    phrases run the synthesiser once per phrase, voice and speed.
     """
+    if voice.startswith("flite:"):
+        wav = _flite(text, voice.removeprefix("flite:"), speed_wpm)
+    else:
+        wav = _espeak(text, voice, speed_wpm)
+    with wave.open(io.BytesIO(wav)) as reader:
+        rate = reader.getframerate()
+        raw = np.frombuffer(reader.readframes(reader.getnframes()), dtype="<i2")
+    gcd = np.gcd(AUDIO_SAMPLE_RATE_HZ, rate)
+    samples = resample_poly(raw.astype(np.float64) / 32768.0, AUDIO_SAMPLE_RATE_HZ // gcd, rate // gcd)
+    loud = np.flatnonzero(np.abs(samples) > _TRIM_LEVEL)
+    if len(loud) == 0:
+        raise UserError(f"voice {voice!r} said nothing for {text!r}")
+    samples = samples[loud[0] : loud[-1] + 1]
+    speech = (samples / active_rms(samples)).astype(np.float32)
+    speech.setflags(write=False)
+    return speech
+
+
+def _espeak(text: str, voice: str, speed_wpm: int) -> bytes:
+    """espeak-ng's WAV of ``text``."""
     result = subprocess.run(
-        [require_espeak(), "--stdout", "-v", voice, "-s", str(int(speed_wpm)), "--", text],
+        [require("espeak-ng"), "--stdout", "-v", voice, "-s", str(int(speed_wpm)), "--", text],
         capture_output=True,
         check=False,
     )
     if result.returncode != 0 or not result.stdout:
         message = result.stderr.decode(errors="replace").strip().splitlines()
         raise UserError(f"espeak-ng cannot say {text!r} in voice {voice!r}: {message[0] if message else 'no audio'}")
-    with wave.open(io.BytesIO(result.stdout)) as wav:
-        rate = wav.getframerate()
-        raw = np.frombuffer(wav.readframes(wav.getnframes()), dtype="<i2")
-    gcd = np.gcd(AUDIO_SAMPLE_RATE_HZ, rate)
-    samples = resample_poly(raw.astype(np.float64) / 32768.0, AUDIO_SAMPLE_RATE_HZ // gcd, rate // gcd)
-    loud = np.flatnonzero(np.abs(samples) > _TRIM_LEVEL)
-    if len(loud) == 0:
-        raise UserError(f"espeak-ng said nothing for {text!r} in voice {voice!r}")
-    samples = samples[loud[0] : loud[-1] + 1]
-    speech = (samples / active_rms(samples)).astype(np.float32)
-    speech.setflags(write=False)
-    return speech
+    return result.stdout
+
+
+def _flite(text: str, voice: str, speed_wpm: int) -> bytes:
+    """flite's WAV of ``text`` (flite writes only to a file, and speaks an unknown voice as its default)."""
+    if f"flite:{voice}" not in FLITE_VOICES:
+        raise UserError(f"flite has no voice {voice!r}: use one of {', '.join(FLITE_VOICES)}")
+    with tempfile.TemporaryDirectory(prefix="watchdemo-flite-") as folder:
+        path = os.path.join(folder, "speech.wav")
+        result = subprocess.run(
+            [require("flite"), "-voice", voice, "--setf", f"duration_stretch={FLITE_WPM / speed_wpm:.4f}",
+             "-t", text, "-o", path],
+            capture_output=True,
+            check=False,
+        )
+        if result.returncode != 0 or not os.path.exists(path):
+            message = (result.stderr or result.stdout).decode(errors="replace").strip().splitlines()
+            raise UserError(f"flite cannot say {text!r} in voice {voice!r}: {message[0] if message else 'no audio'}")
+        with open(path, "rb") as wav:
+            return wav.read()
 
 
 def active_rms(samples: np.ndarray, rate_hz: int = AUDIO_SAMPLE_RATE_HZ) -> float:
@@ -136,7 +177,7 @@ def noise(kind: str, n_samples: int, rng: np.random.Generator) -> np.ndarray:
     """``n_samples`` of noise at 44 kHz, RMS 1 in the recogniser's band (:func:`band_rms`).
 
     ``white``: flat; ``pink``: 3 dB less per octave, like room and handling noise; ``babble``:
-    :data:`BABBLE_TALKERS` espeak voices reading :data:`BABBLE_TEXT` at once, the hardest kind,
+    :data:`BABBLE_TALKERS` voices (espeak-ng and flite) reading :data:`BABBLE_TEXT` at once, the hardest kind,
     because it is speech itself.
     """
     if kind == "white":

@@ -1,0 +1,137 @@
+"""The watch's microphone as the recogniser hears it: resampled to 16 kHz and denoised, as a stream.
+
+Two steps, each a well-kept library, run as one stream (:class:`MicrophoneStream`) so that a
+recording decoded offline (``watchdemo voice``) and the live stream decoded as it arrives
+(``watchdemo live``) are the same audio, sample for sample, whatever the chunks:
+
+1. Resample to pocketsphinx's 16 kHz with libsoxr (``soxr.ResampleStream``: chunked output equals
+   one pass, its delay compensated).
+2. Denoise with RNNoise (Xiph's recurrent noise suppressor, through ``pyrnnoise``), which runs on
+   10 ms frames at 48 kHz: up 3x with soxr, RNNoise, down again. Its output lags its input by
+   :data:`RNNOISE_DELAY` samples, which the stream takes out, so denoised sample ``i`` is heard sample
+   ``i``.
+
+RNNoise replaced spectral subtraction against a running minimum, written here. Measured on 162
+held-out utterances per synthesiser before the confidence was refitted (the old one's thresholds):
+espeak-ng voices 74/46/35% heard at 20/10/5 dB SNR with the subtraction, 87/55/43% with RNNoise;
+flite's voices 91/41/17% against 94/54/43%. It costs about 0.35 ms of one core per 10 ms frame
+(3.5% of a core in real time).
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+#: pocketsphinx's sample rate, and what this stream puts out.
+RATE_HZ = 16_000
+#: RNNoise's own rate and frame, samples (10 ms).
+RNNOISE_RATE_HZ = 48_000
+RNNOISE_FRAME = 480
+#: RNNoise's output lags its input by two frames (measured against a gated chirp: 958 samples).
+RNNOISE_DELAY = 2 * RNNOISE_FRAME
+#: Samples resampled per call when a whole recording goes through (an hour need not fit in memory twice).
+_BLOCK = 1 << 20
+
+
+def _soxr_stream(in_rate: int, out_rate: int):
+    import soxr
+
+    return soxr.ResampleStream(in_rate, out_rate, 1, dtype="float32")
+
+
+def _int16(samples: np.ndarray) -> np.ndarray:
+    return np.clip(np.round(samples), -32768, 32767).astype(np.int16)
+
+
+class MicrophoneStream:
+    """Mono 16-bit PCM at ``rate_hz`` in, 16 kHz PCM out twice: as heard, and denoised.
+
+    :meth:`push` chunks of any size and get back what became final; ``last=True`` flushes the rest,
+    after which both outputs have exactly as many samples as one resampling of everything pushed.
+
+    Args:
+        rate_hz: the input's sample rate (the watch sends 44,000 Hz).
+    """
+
+    def __init__(self, rate_hz: int):
+        from pyrnnoise import rnnoise
+
+        self._lib = rnnoise.lib
+        self._to_16k = _soxr_stream(int(rate_hz), RATE_HZ) if int(rate_hz) != RATE_HZ else None
+        self._up = _soxr_stream(RATE_HZ, RNNOISE_RATE_HZ)
+        self._down = _soxr_stream(RNNOISE_RATE_HZ, RATE_HZ)
+        self._state = self._lib.rnnoise_create(None)
+        self._pending = np.zeros(0, np.float32)  # 48 kHz samples short of a whole frame
+        self._lag = RNNOISE_DELAY  # RNNoise's leading samples still to drop
+        self._heard = 0  # 16 kHz samples put out as heard
+        self._cleaned = 0  # and denoised
+        self._done = False
+
+    def push(self, samples: np.ndarray, last: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Add samples; return the new 16 kHz samples (as heard, denoised), int16.
+
+        The denoised output trails the heard one by about 30 ms until ``last`` flushes it.
+        """
+        if self._done:
+            raise RuntimeError("this MicrophoneStream was flushed; start a new one")
+        x = np.asarray(samples, dtype=np.float32)
+        heard = self._to_16k.resample_chunk(x, last=last) if self._to_16k is not None else x
+        heard = _int16(heard)
+        self._heard += len(heard)
+        frames = np.concatenate([self._pending, self._up.resample_chunk(heard.astype(np.float32), last=last)])
+        if last:  # zeros push RNNoise's lag out, and fill the last frame
+            tail = RNNOISE_DELAY + (-(len(frames) + RNNOISE_DELAY)) % RNNOISE_FRAME
+            frames = np.concatenate([frames, np.zeros(tail, np.float32)])
+        whole = len(frames) // RNNOISE_FRAME * RNNOISE_FRAME
+        self._pending = frames[whole:]
+        cleaned = self._rnnoise(frames[:whole])
+        drop = min(self._lag, len(cleaned))
+        self._lag -= drop
+        cleaned = _int16(self._down.resample_chunk(cleaned[drop:], last=last))
+        if last:
+            cleaned = np.concatenate([cleaned, np.zeros(max(self._heard - self._cleaned - len(cleaned), 0), np.int16)])
+            cleaned = cleaned[: self._heard - self._cleaned]
+            self.close()
+        self._cleaned += len(cleaned)
+        return heard, cleaned
+
+    def close(self) -> None:
+        """Free RNNoise's state (a flushed stream does so itself)."""
+        if not self._done:
+            self._lib.rnnoise_destroy(self._state)
+            self._done = True
+
+    def __del__(self) -> None:
+        if hasattr(self, "_done"):
+            self.close()
+
+    def _rnnoise(self, frames: np.ndarray) -> np.ndarray:
+        """RNNoise over whole 480-sample frames, in int16 scale, float32 in and out."""
+        out = np.ascontiguousarray(frames, dtype=np.float32).copy()
+        pointer = ctypes.POINTER(ctypes.c_float)
+        for start in range(0, len(out), RNNOISE_FRAME):
+            frame = out[start : start + RNNOISE_FRAME]
+            self._lib.rnnoise_process_frame(self._state, frame.ctypes.data_as(pointer), frame.ctypes.data_as(pointer))
+        return out
+
+
+def to_16k(samples: np.ndarray, rate_hz: int) -> np.ndarray:
+    """Mono int16 PCM at ``rate_hz`` resampled to 16 kHz (step 1 alone), in blocks."""
+    samples = np.asarray(samples, dtype=np.int16)
+    if int(rate_hz) == RATE_HZ:
+        return samples.copy()
+    stream = _soxr_stream(int(rate_hz), RATE_HZ)
+    parts = [stream.resample_chunk(samples[start : start + _BLOCK].astype(np.float32)) for start in range(0, len(samples), _BLOCK)]
+    parts.append(stream.resample_chunk(np.zeros(0, np.float32), last=True))
+    return _int16(np.concatenate(parts))
+
+
+def denoise(samples_16k: np.ndarray) -> np.ndarray:
+    """16 kHz int16 PCM denoised (step 2), through one :class:`MicrophoneStream`: as many samples out as in."""
+    stream = MicrophoneStream(RATE_HZ)
+    samples_16k = np.asarray(samples_16k, dtype=np.int16)
+    parts = [stream.push(samples_16k[start : start + _BLOCK])[1] for start in range(0, len(samples_16k), _BLOCK)]
+    parts.append(stream.push(np.zeros(0, np.int16), last=True)[1])
+    return np.concatenate(parts)
