@@ -143,6 +143,18 @@ def test_denoising_takes_out_steady_noise_and_keeps_the_speech():
     assert db(cleaned[spoken] - speech[spoken]) < db(track[spoken] - speech[spoken]) - 1
 
 
+def test_where_denoising_muted_the_speaker_in_babble_the_audio_is_decoded_as_heard(recognizer):
+    from watchdemo.record.microphone import denoise
+    from watchdemo.record.voice import MAX_SUPPRESSION_DB, _level_db
+    from watchdemo.sim.speech import synthesize
+
+    said = [Utterance(1.0, "go back", "en-us"), Utterance(3.5, "follow me", "flite:slt")]
+    track = to_16k(speech_track(said, 6.0, snr_db=20, noise_kind="babble", seed=2), RATE)
+    spoken = slice(16000, 16000 + len(synthesize("go back")) * 16000 // RATE)
+    assert _level_db(denoise(track)[spoken]) < _level_db(track[spoken]) - MAX_SUPPRESSION_DB  # RNNoise muted it
+    assert [h.phrase for h in recognizer.recognize(track)] == ["go back", "follow me"]
+
+
 def test_voice_cli_reads_a_wav_of_another_rate(tmp_path, capsys):
     from scipy.signal import resample_poly
 

@@ -109,7 +109,7 @@ class SlidingRecognizer:
         heard = []
         for start_s, end_s in pieces:
             self._decoded_until_s = self._first_s + end_s
-            found = self.recognizer.hear_piece(self._cleaned, start_s, end_s)
+            found = self.recognizer.hear_piece(self._heard, self._cleaned, start_s, end_s)
             if found is not None:
                 heard.append(HeardCommand(found.phrase, float(found.margin), self._host_ns(self._first_s + found.start_s),
                                           self._host_ns(self._first_s + found.end_s), time.time_ns()))

@@ -11,11 +11,11 @@ recording decoded offline (``watchdemo voice``) and the live stream decoded as i
    :data:`RNNOISE_DELAY` samples, which the stream takes out, so denoised sample ``i`` is heard sample
    ``i``.
 
-RNNoise replaced spectral subtraction against a running minimum, written here. Measured on 162
-held-out utterances per synthesiser before the confidence was refitted (the old one's thresholds):
-espeak-ng voices 74/46/35% heard at 20/10/5 dB SNR with the subtraction, 87/55/43% with RNNoise;
-flite's voices 91/41/17% against 94/54/43%. It costs about 0.35 ms of one core per 10 ms frame
-(3.5% of a core in real time).
+RNNoise replaced spectral subtraction against a running minimum, written here: in white and pink
+noise it keeps words the subtraction lost (best phrase, nothing rejected, six held-out voices:
+93/95% against 85/88%), but in babble it mutes the speaker with the crowd, which the recogniser
+guards against (:data:`watchdemo.record.voice.MAX_SUPPRESSION_DB`). It costs about 0.35 ms of one
+core per 10 ms frame (3.5% of a core in real time).
 """
 
 from __future__ import annotations

@@ -10,8 +10,10 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
    follows steady noise and babble alike, where a fixed or low-percentile floor lets babble merge
    everything into one long piece. Commands are said on their own, so pieces longer than
    :data:`MAX_UTTERANCE_S` are ordinary speech and are not decoded.
-3. Take the noise out (:func:`~watchdemo.record.microphone.denoise`: RNNoise). The cutting of
-   step 2 still sees the audio as it came.
+3. Take the noise out (:func:`~watchdemo.record.microphone.denoise`: RNNoise), except where
+   RNNoise took the words out with it: in babble, other people's speech, it mutes the speaker too
+   (10-30 dB of a command at 10-40 dB SNR), so an utterance that lost more than
+   :data:`MAX_SUPPRESSION_DB` is decoded as it came. The cutting of step 2 sees the audio as it came.
 4. Decode each utterance, with :data:`PAD_S` either side, three times: against a grammar of the
    phrases (which phrase fits best, and where), against the same grammar without that phrase (the
    best rival), and against any sequence of phones (what else it could have been).
@@ -89,6 +91,13 @@ PAD_S = 0.3
 #: Beam widths of the grammar search: with the defaults (1e-48) the right phrase is pruned for voices
 #: far from the acoustic model's (measured while developing: British "stop" came out as "open").
 GRAMMAR_BEAMS = {"beam": 1e-80, "wbeam": 1e-60, "pbeam": 1e-80}
+#: An utterance that denoising made this much quieter lost words, not just noise: with the noise at
+#: 5 dB SNR or less, taking all of it out takes 1.2 dB. Measured while developing (168 utterances
+#: of six held-out voices per noise kind, best phrase with nothing rejected): RNNoise everywhere
+#: 93/95/39% right in white/pink/babble noise, the spectral subtraction it replaced 85/88/74%, raw
+#: audio 73/75/68%, RNNoise with this guard 93/95/67% (3 dB and 6 dB alike: the guard fires in
+#: babble, never in the others).
+MAX_SUPPRESSION_DB = 6.0
 #: The features of an utterance that the confidence weighs (:data:`CONFIDENCE_WEIGHTS`): grammar
 #: score over the phone loop's and over the best other phrase's, per frame (log base 1.0001, capped
 #: at 20); how far the phrase's length is from its usual (|log ratio| to :data:`EXPECTED_FRAMES`);
@@ -208,13 +217,17 @@ class Recognizer:
         if not pieces:
             return []
         cleaned = denoise(samples_16k)
-        return [found for start_s, end_s in pieces if (found := self.hear_piece(cleaned, start_s, end_s)) is not None]
+        return [found for start_s, end_s in pieces
+                if (found := self.hear_piece(samples_16k, cleaned, start_s, end_s)) is not None]
 
-    def hear_piece(self, cleaned_16k: np.ndarray, start_s: float, end_s: float) -> Heard | None:
-        """The phrase heard in one utterance of denoised audio (:data:`PAD_S` either side), if its
-        confidence reaches its threshold; times from the start of ``cleaned_16k``."""
-        lo = max(int((start_s - PAD_S) * RATE_HZ), 0)
-        found = self.decode(cleaned_16k[lo : int((end_s + PAD_S) * RATE_HZ)])
+    def hear_piece(self, heard_16k: np.ndarray, cleaned_16k: np.ndarray, start_s: float, end_s: float) -> Heard | None:
+        """The phrase heard in one utterance (:data:`PAD_S` either side), if its confidence reaches its
+        threshold; times from the start of the audio. ``cleaned_16k`` is ``heard_16k`` denoised; it is
+        decoded unless it lost more than :data:`MAX_SUPPRESSION_DB` of the utterance (step 3)."""
+        lo, hi = max(int((start_s - PAD_S) * RATE_HZ), 0), int((end_s + PAD_S) * RATE_HZ)
+        spoken = slice(int(start_s * RATE_HZ), int(end_s * RATE_HZ))
+        kept_db = _level_db(cleaned_16k[spoken]) - _level_db(heard_16k[spoken])
+        found = self.decode((cleaned_16k if kept_db >= -MAX_SUPPRESSION_DB else heard_16k)[lo:hi])
         if found is None or found.margin < self.thresholds[found.phrase]:
             return None
         offset = lo / RATE_HZ
@@ -291,6 +304,10 @@ def voice_events(session: Any, recognizer: Recognizer | None = None) -> list[dic
         if kind is not None:
             events.append({"t_ns": end_ns if kind == "start" else begin_ns, "kind": kind, "goal": None})
     return events
+
+
+def _level_db(samples: np.ndarray) -> float:
+    return 10.0 * math.log10(float(np.mean(np.square(samples, dtype=np.float64))) + 1e-9) if len(samples) else -90.0
 
 
 def _decode(decoder: Any, piece: np.ndarray) -> tuple[float, int, list[Any]] | None:
