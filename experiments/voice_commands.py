@@ -23,6 +23,7 @@ Targets (issue): >= 97% recognised, <= 1 false command per 10 minutes.
 
     nice -n 15 .venv/bin/python experiments/voice_commands.py   # about 15 minutes on 2 busy cores
     .venv/bin/python experiments/voice_commands.py --quick    # one speed, less noise alone: a smoke run
+    .venv/bin/python experiments/voice_commands.py --rescore  # refit and retune from the last run's candidates
 """
 
 from __future__ import annotations
@@ -77,10 +78,16 @@ SENTENCES = (
 KWS_THRESHOLDS = (1e-10, 1e-20, 1e-30)
 #: Operating points: a false command costs this many missed ones when thresholds are tuned.
 FALSE_COSTS = (20.0, 5.0, 2.0)
-#: The operating point whose thresholds :data:`watchdemo.record.voice.THRESHOLDS` holds: of
-#: :data:`FALSE_COSTS` the one with the fewest false commands on the tuning set (5.5 per 10 minutes;
-#: 7.7 at 5, 13 at 2), the nearest to the target of 1.
+#: The operating point whose thresholds :data:`watchdemo.record.voice.THRESHOLDS` holds: the
+#: thresholds tuned at this false cost (of :data:`FALSE_COSTS` the one with the fewest false
+#: commands on the tuning set), each raised by the least of :data:`STRICTER_BY` that brings the
+#: tuning set's false commands to :data:`FALSE_TARGET_PER_10_MIN` (no higher cost does: at 20, 50
+#: and 100 the same two false commands remain, from phrases that no other rejects).
 MODULE_FALSE_COST = 20.0
+#: Raises of every threshold tried, in log odds.
+STRICTER_BY = tuple(0.25 * k for k in range(13))
+#: The issue's target for false commands.
+FALSE_TARGET_PER_10_MIN = 1.0
 #: L2 penalty of the confidence's logistic regression, on standardised features.
 CONFIDENCE_L2 = 0.01
 #: A phrase heard this close to a said one (either side of it) belongs to it.
@@ -310,6 +317,31 @@ def rescore(tracks: list[Track], fitted: dict) -> None:
             w * f for w, f in zip(fitted["weights"], features(h, fitted["expected_frames"])))) if h.features else h for h in t.candidates]
 
 
+def stricter(thresholds: dict[str, float], commands: list[Track], other: list[Track]) -> tuple[dict[str, float], float]:
+    """``thresholds`` raised by the least of :data:`STRICTER_BY` that meets the false-command target
+    on these (tuning) tracks, and that raise (the largest tried if none does)."""
+    for raise_by in STRICTER_BY:
+        raised = {phrase: round(value + raise_by, 2) for phrase, value in thresholds.items()}
+        if false_rate(other, heard(raised))["per_10_min"] <= FALSE_TARGET_PER_10_MIN:
+            break
+    return raised, raise_by
+
+
+def stored_tracks(stored: dict, name: str, voices, speeds, seed: int) -> tuple[list[Track], list[Track]]:
+    """A set's tracks as a full run decoded them: what was said laid out again (deterministic), the
+    candidates (thresholds off) and their features read back from that run's results."""
+    def rebuilt(candidates):
+        return [voice.Heard(p, a, b, m, tuple(f)) for p, a, b, m, f in candidates]
+
+    laid_out = make_tracks(voices, speeds, seed, True) + make_tracks(voices, speeds, seed + 500, False)
+    candidates = stored[name]["candidates"]
+    tracks = [Track(said, snr, kind, seconds, rebuilt(c), {}) for (said, seconds, snr, kind, _), c in zip(laid_out, candidates)]
+    noise = [Track([], snr, kind, NOISE_ONLY_S, rebuilt(c), {})
+             for (snr, kind), c in zip([(snr, kind) for snr in SNRS_DB for kind in NOISE_KINDS], candidates[len(laid_out):])]
+    n_commands = len(make_tracks(voices, speeds, seed, True))
+    return tracks[:n_commands], tracks[n_commands:] + noise
+
+
 def kws_heard(threshold: float):
     def heard_of(track: Track):
         return [(p, t - 0.5, t) for p, t in track.kws.get(threshold, [])]
@@ -329,14 +361,20 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="one speed per set: a smoke run, not the figures")
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--rescore", action="store_true",
+                        help="refit and retune from the candidates a full run stored in --out, without decoding")
     args = parser.parse_args()
     held_out_speeds = (160,) if args.quick else SPEEDS_WPM
     tuning_speeds = (160,) if args.quick else TUNING_SPEEDS_WPM
     off = dict.fromkeys(voice.PHRASES, -math.inf)
-    recognizer = voice.Recognizer(thresholds=off)
     began = time.perf_counter()
     sets = {}
+    stored = json.loads(args.out.read_text()) if args.rescore else None
+    recognizer = None if args.rescore else voice.Recognizer(thresholds=off)
     for name, voices, speeds, seed in (("tuning", TUNING_VOICES, tuning_speeds, 0), ("held_out", HELD_OUT_VOICES, held_out_speeds, 1000)):
+        if stored is not None:
+            sets[name] = stored_tracks(stored, name, voices, speeds, seed)
+            continue
         commands = recognise(make_tracks(voices, speeds, seed, True), recognizer, with_kws=True)
         other = recognise(make_tracks(voices, speeds, seed + 500, False), recognizer, with_kws=True)
         other += noise_only(NOISE_ONLY_S / 3 if args.quick else NOISE_ONLY_S, seed + 700, recognizer)
@@ -352,18 +390,23 @@ def main() -> int:
     for commands, other in sets.values():
         rescore(commands + other, fitted)
     tuned = {cost: tune(*sets["tuning"], cost) for cost in FALSE_COSTS}
+    module_thresholds, stricter_by = stricter(tuned[MODULE_FALSE_COST], *sets["tuning"])
     kws_best = min(KWS_THRESHOLDS, key=lambda th: (1 - score(sets["tuning"][0], kws_heard(th))["recognised"])
                    + FALSE_COSTS[0] * false_rate(sets["tuning"][1], kws_heard(th))["per_10_min"] / 100)
     module_fit = {"weights": list(voice.CONFIDENCE_WEIGHTS), "bias": voice.CONFIDENCE_BIAS, "expected_frames": voice.EXPECTED_FRAMES}
     report: dict = {"confidence": fitted, "module_confidence_up_to_date": fitted == module_fit,
                     "thresholds": {str(cost): t for cost, t in tuned.items()}, "module_thresholds": voice.THRESHOLDS,
-                    "module_false_cost": MODULE_FALSE_COST, "module_thresholds_up_to_date": tuned[MODULE_FALSE_COST] == voice.THRESHOLDS,
+                    "module_false_cost": MODULE_FALSE_COST, "module_stricter_by": stricter_by,
+                    "module_thresholds_fitted": module_thresholds,
+                    "module_thresholds_up_to_date": module_thresholds == voice.THRESHOLDS,
                     "voices": {"tuning": TUNING_VOICES, "held_out": HELD_OUT_VOICES},
                     "speeds_wpm": {"tuning": tuning_speeds, "held_out": held_out_speeds},
                     "snr_db": SNRS_DB, "noise": NOISE_KINDS, "quick": args.quick}
     for name, (commands, other) in sets.items():
         report[name] = {f"grammar_false_cost_{cost:g}": {**score(commands, heard(t)), "false": false_rate(other, heard(t))}
                         for cost, t in tuned.items()}
+        report[name]["grammar_module"] = {**score(commands, heard(module_thresholds)),
+                                          "false": false_rate(other, heard(module_thresholds))}
         n_commands = len(commands)
         phone = phone_only[name]
         report[name].update({
@@ -371,27 +414,31 @@ def main() -> int:
                                                "false": false_rate(phone[n_commands:], heard(phone_tuned))},
             # Every utterance's best phrase, nothing rejected: the ceiling any threshold can reach.
             "grammar_no_rejection": {**score(commands, heard(off)), "false": false_rate(other, heard(off))},
-            "keyphrase_spotting": {"threshold": kws_best, **score(commands, kws_heard(kws_best)), "false": false_rate(other, kws_heard(kws_best))},
+            "keyphrase_spotting": stored[name]["keyphrase_spotting"] if stored else {
+                "threshold": kws_best, **score(commands, kws_heard(kws_best)), "false": false_rate(other, kws_heard(kws_best))},
         })
         # What was decoded, thresholds off, so that other operating points can be read off without decoding.
         report[name]["candidates"] = [[[h.phrase, round(h.start_s, 2), round(h.end_s, 2), round(h.margin, 3) if math.isfinite(h.margin) else 1e9,
                                         [round(f, 3) for f in h.features]]
                                        for h in t.candidates] for t in commands + other]
-    report["seconds"] = round(time.perf_counter() - began, 1)
-    # Wall time of recognize() (cutting, spectral subtraction, decoding) per decoded utterance.
-    report["ms_per_utterance"] = round(1000 * sum(t for t, _ in TIMING) / max(sum(n for _, n in TIMING), 1), 1)
-    methods = [f"grammar_false_cost_{cost:g}" for cost in FALSE_COSTS] + [f"phone_loop_margin_false_cost_{MODULE_FALSE_COST:g}", "grammar_no_rejection", "keyphrase_spotting"]
+    report["seconds"] = stored["seconds"] if stored else round(time.perf_counter() - began, 1)
+    # Wall time of recognize() (cutting, denoising, decoding) per decoded utterance.
+    report["ms_per_utterance"] = stored["ms_per_utterance"] if stored else round(
+        1000 * sum(t for t, _ in TIMING) / max(sum(n for _, n in TIMING), 1), 1)
+    methods = ["grammar_module"] + [f"grammar_false_cost_{cost:g}" for cost in FALSE_COSTS] + [f"phone_loop_margin_false_cost_{MODULE_FALSE_COST:g}", "grammar_no_rejection", "keyphrase_spotting"]
     for name in sets:
         for method in methods:
             r = report[name][method]
             print(f"{name:>8} {method:<24} recognised {100 * r['recognised']:5.1f}% of {r['utterances']}  "
                   f"per SNR {r['per_snr']}  per noise {r['per_noise']}  per synthesiser {r['per_synthesiser']}  wrong phrase {r['wrong_phrase']}  "
                   f"false {r['false']['per_10_min']:.2f}/10 min ({r['false']['false_commands']} in {r['false']['minutes']:.1f} min)")
-    module = f"grammar_false_cost_{MODULE_FALSE_COST:g}"
+    module = "grammar_module"
     print(f"recognize(): {report['ms_per_utterance']} ms per decoded utterance")
     print("per phrase, held out, the module's operating point:", report["held_out"][module]["per_phrase"])
     print(markdown(f"held out, {module}", report["held_out"][module]))
-    print("thresholds by false cost:", tuned, "(module's up to date)" if report["module_thresholds_up_to_date"] else "(module's differ)")
+    print("thresholds by false cost:", tuned)
+    print(f"the module's: cost {MODULE_FALSE_COST:g}'s raised by {stricter_by}:", module_thresholds,
+          "(module's up to date)" if report["module_thresholds_up_to_date"] else "(module's differ)")
     print("confidence fitted:", fitted, "(module's up to date)" if report["module_confidence_up_to_date"] else "(module's differ)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=1))

@@ -105,8 +105,8 @@ MAX_SUPPRESSION_DB = 6.0
 FEATURES = ("over_phones", "over_second", "length_deviation", "phrase_fraction", "seconds")
 #: Median length of each phrase in frames, right decodes of the tuning voices.
 EXPECTED_FRAMES = {
-    "stop": 58.0, "follow me": 75.0, "open gripper": 84.0, "go back": 85.0,
-    "begin recording": 117.0, "finish recording": 133.5, "delete recording": 106.0,
+    "stop": 42.0, "follow me": 61.0, "open gripper": 80.0, "go back": 56.0,
+    "begin recording": 102.0, "finish recording": 99.0, "delete recording": 99.0,
 }
 #: Logistic regression of "this is the phrase said" on :data:`FEATURES`, fitted on the tuning voices
 #: by experiments/voice_commands.py (L2 0.01 on standardised features and the phrases' offsets): the
@@ -116,17 +116,17 @@ EXPECTED_FRAMES = {
 #: at 2.2. A score over pocketsphinx's general English model added nothing and cost 330 ms per
 #: utterance, so it is gone. Held out, the benchmark's: 54% at 3.3 false per 10 minutes, where the
 #: phone-loop margin alone, tuned the same way, hears 46% at 4.4.
-CONFIDENCE_WEIGHTS = (0.136, 0.131, -2.358, -0.347, -0.683)
+CONFIDENCE_WEIGHTS = (0.164, 0.091, -1.854, -0.692, -1.239)
 CONFIDENCE_BIAS = {
-    "stop": 2.522, "follow me": 2.418, "open gripper": 1.414, "go back": 2.53,
-    "begin recording": 2.578, "finish recording": 2.689, "delete recording": 1.686,
+    "stop": 3.294, "follow me": 3.381, "open gripper": 2.483, "go back": 3.142,
+    "begin recording": 3.214, "finish recording": 3.197, "delete recording": 2.51,
 }
 #: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per phrase: experiments/voice_commands.py's
 #: operating point where a false command costs 20 missed ones, tuned on its six tuning voices (the
 #: fewest false commands there: 5.5 per 10 minutes, 59% heard). Held out: 54% heard, 3.3 false.
 THRESHOLDS = {
-    "stop": 1.01, "follow me": 2.05, "open gripper": 1.88, "go back": 0.92,
-    "begin recording": 1.92, "finish recording": 0.11, "delete recording": 2.38,
+    "stop": 1.71, "follow me": 0.78, "open gripper": 1.57, "go back": 1.06,
+    "begin recording": 0.43, "finish recording": 0.54, "delete recording": 2.27,
 }
 
 _LOG_BASE = math.log(1.0001)
