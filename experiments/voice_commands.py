@@ -378,6 +378,8 @@ def main() -> int:
         commands = recognise(make_tracks(voices, speeds, seed, True), recognizer, with_kws=True)
         other = recognise(make_tracks(voices, speeds, seed + 500, False), recognizer, with_kws=True)
         other += noise_only(NOISE_ONLY_S / 3 if args.quick else NOISE_ONLY_S, seed + 700, recognizer)
+        for track in commands + other:  # as stored, so that --rescore refits exactly this
+            track.candidates = [dataclasses.replace(h, features=tuple(round(f, 3) for f in h.features)) for h in track.candidates]
         sets[name] = (commands, other)
         print(f"{name}: decoded in {time.perf_counter() - began:.0f} s", file=sys.stderr, flush=True)
 

@@ -38,7 +38,7 @@ def write_wav(path, samples, rate, channels=1, width=2):
 
 
 def test_each_command_is_heard_at_its_time(recognizer):
-    said = [Utterance(0.8 + 2.0 * i, phrase, voice) for i, (phrase, voice) in enumerate(zip(COMMANDS, ("en-us", "en-gb", "en-029", "en-us+f3")))]
+    said = [Utterance(0.8 + 2.0 * i, phrase, voice) for i, (phrase, voice) in enumerate(zip(COMMANDS, ("en-us+f3", "en-gb", "en-029", "en-us")))]
     track = speech_track(said, 9.0, snr_db=20, noise_kind="pink", seed=1)
     heard = hear(track, RATE, recognizer)
     assert [h.phrase for h in heard] == list(COMMANDS)
@@ -109,17 +109,24 @@ def test_the_microphone_stream_in_datagrams_equals_one_pass_over_the_recording()
     parts = [stream.push(samples[start : start + 1024]) for start in range(0, len(samples), 1024)]
     parts.append(stream.push(np.zeros(0, np.int16), last=True))
     np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), heard)
-    np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), denoise(heard))
+    cleaned, speech = denoise(heard)
+    np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), cleaned)
+    np.testing.assert_array_equal(np.concatenate([p[2] for p in parts]), speech)
+    assert len(speech) == 4 * 100  # one per 10 ms frame
 
 
 def test_denoised_speech_lines_up_with_the_speech_heard():
     from watchdemo.record.microphone import denoise
+    from watchdemo.sim.speech import synthesize
 
     heard = to_16k(speech_track([Utterance(1.0, "open gripper")], 3.0, snr_db=20, noise_kind="white", seed=3), RATE)
-    cleaned = denoise(heard).astype(float)
+    cleaned = denoise(heard)[0].astype(float)
     lags = range(-200, 201)
     match = [np.dot(cleaned[200 + lag : len(cleaned) - 200 + lag], heard[200:-200].astype(float)) for lag in lags]
     assert abs(lags[int(np.argmax(match))]) <= 2  # RNNoise's two frames of delay are taken out
+    speech = denoise(heard)[1]
+    spoken = len(synthesize("open gripper")) * 100 // RATE
+    assert speech[100 : 100 + spoken].mean() > 0.7 and speech[100 + spoken + 30 :].mean() < 0.2  # so are its frames
 
 
 def test_denoising_takes_out_steady_noise_and_keeps_the_speech():
@@ -129,7 +136,7 @@ def test_denoising_takes_out_steady_noise_and_keeps_the_speech():
     said = [Utterance(2.0, "open gripper")]
     track = to_16k(speech_track(said, 8.0, snr_db=5, noise_kind="white", seed=7), RATE)
     speech = to_16k(speech_track(said, 8.0, snr_db=200, seed=7), RATE).astype(float)
-    cleaned = denoise(track).astype(float)
+    cleaned = denoise(track)[0].astype(float)
     spoken = slice(2 * 16000, int((2.0 + len(synthesize("open gripper")) / RATE) * 16000))
     quiet = slice(4 * 16000, 7 * 16000)
 
@@ -151,7 +158,9 @@ def test_where_denoising_muted_the_speaker_in_babble_the_audio_is_decoded_as_hea
     said = [Utterance(1.0, "go back", "en-us"), Utterance(3.5, "follow me", "flite:slt")]
     track = to_16k(speech_track(said, 6.0, snr_db=20, noise_kind="babble", seed=2), RATE)
     spoken = slice(16000, 16000 + len(synthesize("go back")) * 16000 // RATE)
-    assert _level_db(denoise(track)[spoken]) < _level_db(track[spoken]) - MAX_SUPPRESSION_DB  # RNNoise muted it
+    cleaned, speech = denoise(track)
+    assert _level_db(cleaned[spoken]) < _level_db(track[spoken]) - MAX_SUPPRESSION_DB  # RNNoise muted it
+    assert speech[100:100 + len(synthesize("go back")) * 100 // RATE].mean() > 0.5  # though it heard speech
     assert [h.phrase for h in recognizer.recognize(track)] == ["go back", "follow me"]
 
 

@@ -62,6 +62,7 @@ class SlidingRecognizer:
         self._microphone = MicrophoneStream(protocol.AUDIO_SAMPLE_RATE_HZ)
         self._heard = np.zeros(0, np.int16)  # the window at 16 kHz, as heard
         self._cleaned = np.zeros(0, np.int16)  # the same, denoised (trails by a few frames)
+        self._speech = np.zeros(0, np.float32)  # RNNoise's speech probability per 10 ms frame of it
         self._arrivals: list[tuple[int, int]] = []  # (first sample's index at 44 kHz, receive_ns) per datagram
         self._first_s = 0.0  # absolute seconds of the window's first sample
         self._total = 0  # samples received (44 kHz)
@@ -85,15 +86,18 @@ class SlidingRecognizer:
         self._add(*self._microphone.push(np.zeros(0, np.int16), last=True))
         return self._look(0.0)
 
-    def _add(self, heard: np.ndarray, cleaned: np.ndarray) -> None:
+    def _add(self, heard: np.ndarray, cleaned: np.ndarray, speech: np.ndarray) -> None:
         """Append the microphone's new 16 kHz samples and keep the last :data:`WINDOW_S` of them."""
-        from watchdemo.record.microphone import RATE_HZ
+        from watchdemo.record.microphone import FRAME_SAMPLES, RATE_HZ
 
         self._heard = np.concatenate([self._heard, heard])
         self._cleaned = np.concatenate([self._cleaned, cleaned])
-        excess = len(self._heard) - int(WINDOW_S * RATE_HZ)
+        self._speech = np.concatenate([self._speech, speech])
+        # Whole frames only go, so that the window starts on a frame and frame k stays samples 160 k on.
+        excess = (len(self._heard) - int(WINDOW_S * RATE_HZ)) // FRAME_SAMPLES * FRAME_SAMPLES
         if excess > 0:
             self._heard, self._cleaned = self._heard[excess:], self._cleaned[excess:]
+            self._speech = self._speech[excess // FRAME_SAMPLES :]
             self._first_s += excess / RATE_HZ
             first = int(self._first_s * protocol.AUDIO_SAMPLE_RATE_HZ)
             self._arrivals = [a for a in self._arrivals if a[0] + 4096 > first]
@@ -109,7 +113,7 @@ class SlidingRecognizer:
         heard = []
         for start_s, end_s in pieces:
             self._decoded_until_s = self._first_s + end_s
-            found = self.recognizer.hear_piece(self._heard, self._cleaned, start_s, end_s)
+            found = self.recognizer.hear_piece(self._heard, self._cleaned, self._speech, start_s, end_s)
             if found is not None:
                 heard.append(HeardCommand(found.phrase, float(found.margin), self._host_ns(self._first_s + found.start_s),
                                           self._host_ns(self._first_s + found.end_s), time.time_ns()))

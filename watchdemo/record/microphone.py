@@ -9,7 +9,8 @@ recording decoded offline (``watchdemo voice``) and the live stream decoded as i
 2. Denoise with RNNoise (Xiph's recurrent noise suppressor, through ``pyrnnoise``), which runs on
    10 ms frames at 48 kHz: up 3x with soxr, RNNoise, down again. Its output lags its input by
    :data:`RNNOISE_DELAY` samples, which the stream takes out, so denoised sample ``i`` is heard sample
-   ``i``.
+   ``i``. RNNoise also says how likely each frame holds speech; frame ``k`` is 16 kHz samples
+   ``160 k`` to ``160 (k + 1)``.
 
 RNNoise replaced spectral subtraction against a running minimum, written here: in white and pink
 noise it keeps words the subtraction lost (best phrase, nothing rejected, six held-out voices:
@@ -31,6 +32,8 @@ RNNOISE_RATE_HZ = 48_000
 RNNOISE_FRAME = 480
 #: RNNoise's output lags its input by two frames (measured against a gated chirp: 958 samples).
 RNNOISE_DELAY = 2 * RNNOISE_FRAME
+#: 16 kHz samples per RNNoise frame (10 ms).
+FRAME_SAMPLES = RNNOISE_FRAME * RATE_HZ // RNNOISE_RATE_HZ
 #: Samples resampled per call when a whole recording goes through (an hour need not fit in memory twice).
 _BLOCK = 1 << 20
 
@@ -46,10 +49,12 @@ def _int16(samples: np.ndarray) -> np.ndarray:
 
 
 class MicrophoneStream:
-    """Mono 16-bit PCM at ``rate_hz`` in, 16 kHz PCM out twice: as heard, and denoised.
+    """Mono 16-bit PCM at ``rate_hz`` in, 16 kHz PCM out twice, as heard and denoised, and RNNoise's
+    speech probability per 10 ms frame.
 
     :meth:`push` chunks of any size and get back what became final; ``last=True`` flushes the rest,
-    after which both outputs have exactly as many samples as one resampling of everything pushed.
+    after which both audio outputs have exactly as many samples as one resampling of everything
+    pushed, and the probabilities one per started frame of it.
 
     Args:
         rate_hz: the input's sample rate (the watch sends 44,000 Hz).
@@ -65,12 +70,15 @@ class MicrophoneStream:
         self._state = self._lib.rnnoise_create(None)
         self._pending = np.zeros(0, np.float32)  # 48 kHz samples short of a whole frame
         self._lag = RNNOISE_DELAY  # RNNoise's leading samples still to drop
+        self._lag_frames = RNNOISE_DELAY // RNNOISE_FRAME  # and their speech probabilities
+        self._frames = 0  # speech probabilities put out
         self._heard = 0  # 16 kHz samples put out as heard
         self._cleaned = 0  # and denoised
         self._done = False
 
-    def push(self, samples: np.ndarray, last: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Add samples; return the new 16 kHz samples (as heard, denoised), int16.
+    def push(self, samples: np.ndarray, last: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Add samples; return the new 16 kHz samples (as heard, denoised; int16) and speech
+        probabilities (float32, one per 10 ms frame).
 
         The denoised output trails the heard one by about 30 ms until ``last`` flushes it.
         """
@@ -86,16 +94,21 @@ class MicrophoneStream:
             frames = np.concatenate([frames, np.zeros(tail, np.float32)])
         whole = len(frames) // RNNOISE_FRAME * RNNOISE_FRAME
         self._pending = frames[whole:]
-        cleaned = self._rnnoise(frames[:whole])
+        cleaned, speech = self._rnnoise(frames[:whole])
         drop = min(self._lag, len(cleaned))
         self._lag -= drop
+        dropped_frames = min(self._lag_frames, len(speech))
+        self._lag_frames -= dropped_frames
+        speech = speech[dropped_frames:]
         cleaned = _int16(self._down.resample_chunk(cleaned[drop:], last=last))
         if last:
             cleaned = np.concatenate([cleaned, np.zeros(max(self._heard - self._cleaned - len(cleaned), 0), np.int16)])
             cleaned = cleaned[: self._heard - self._cleaned]
+            speech = speech[: max(-(-self._heard // FRAME_SAMPLES) - self._frames, 0)]
             self.close()
         self._cleaned += len(cleaned)
-        return heard, cleaned
+        self._frames += len(speech)
+        return heard, cleaned, speech
 
     def close(self) -> None:
         """Free RNNoise's state (a flushed stream does so itself)."""
@@ -107,14 +120,16 @@ class MicrophoneStream:
         if hasattr(self, "_done"):
             self.close()
 
-    def _rnnoise(self, frames: np.ndarray) -> np.ndarray:
-        """RNNoise over whole 480-sample frames, in int16 scale, float32 in and out."""
+    def _rnnoise(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """RNNoise over whole 480-sample frames, in int16 scale, float32 in and out, and its speech
+        probability of each frame."""
         out = np.ascontiguousarray(frames, dtype=np.float32).copy()
+        speech = np.empty(len(out) // RNNOISE_FRAME, np.float32)
         pointer = ctypes.POINTER(ctypes.c_float)
-        for start in range(0, len(out), RNNOISE_FRAME):
+        for k, start in enumerate(range(0, len(out), RNNOISE_FRAME)):
             frame = out[start : start + RNNOISE_FRAME]
-            self._lib.rnnoise_process_frame(self._state, frame.ctypes.data_as(pointer), frame.ctypes.data_as(pointer))
-        return out
+            speech[k] = self._lib.rnnoise_process_frame(self._state, frame.ctypes.data_as(pointer), frame.ctypes.data_as(pointer))
+        return out, speech
 
 
 def to_16k(samples: np.ndarray, rate_hz: int) -> np.ndarray:
@@ -128,10 +143,11 @@ def to_16k(samples: np.ndarray, rate_hz: int) -> np.ndarray:
     return _int16(np.concatenate(parts))
 
 
-def denoise(samples_16k: np.ndarray) -> np.ndarray:
-    """16 kHz int16 PCM denoised (step 2), through one :class:`MicrophoneStream`: as many samples out as in."""
+def denoise(samples_16k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """16 kHz int16 PCM denoised (step 2), through one :class:`MicrophoneStream`: as many samples out
+    as in, and RNNoise's speech probability per 10 ms frame."""
     stream = MicrophoneStream(RATE_HZ)
     samples_16k = np.asarray(samples_16k, dtype=np.int16)
-    parts = [stream.push(samples_16k[start : start + _BLOCK])[1] for start in range(0, len(samples_16k), _BLOCK)]
-    parts.append(stream.push(np.zeros(0, np.int16), last=True)[1])
-    return np.concatenate(parts)
+    parts = [stream.push(samples_16k[start : start + _BLOCK]) for start in range(0, len(samples_16k), _BLOCK)]
+    parts.append(stream.push(np.zeros(0, np.int16), last=True))
+    return np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts])

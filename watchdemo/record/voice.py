@@ -13,7 +13,7 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
 3. Take the noise out (:func:`~watchdemo.record.microphone.denoise`: RNNoise), except where
    RNNoise took the words out with it: in babble, other people's speech, it mutes the speaker too
    (10-30 dB of a command at 10-40 dB SNR), so an utterance that lost more than
-   :data:`MAX_SUPPRESSION_DB` is decoded as it came. The cutting of step 2 sees the audio as it came.
+   :data:`MAX_SUPPRESSION_DB` where RNNoise heard speech is decoded as it came. The cutting of step 2 sees the audio as it came.
 4. Decode each utterance, with :data:`PAD_S` either side, three times: against a grammar of the
    phrases (which phrase fits best, and where), against the same grammar without that phrase (the
    best rival), and against any sequence of phones (what else it could have been).
@@ -24,14 +24,16 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
    52% of commands at 5.5 false ones per 10 minutes; all the features 69% at 2.2. A margin over
    pocketsphinx's general English model added nothing and cost 330 ms per utterance.
 
-Held out (six other voices at 130/160/190 wpm, 378 commands, 9 minutes of other speech and noise;
+Held out (eight other voices, six of espeak-ng's and two of flite's recorded speakers, at
+130/160/190 wpm, 504 commands and markers, 10.5 minutes of other speech and noise;
 ``nice -n 15 .venv/bin/python experiments/voice_commands.py``, ``experiments/results/voice_commands.json``):
-54% of commands heard (77/52/32% at 20/10/5 dB SNR; 31% in babble), none taken for another phrase,
-3.3 false commands per 10 minutes, 100-120 ms per utterance. Before (no denoising, phone-loop and
-general-model margins, "start demo"/"end demo"/"discard demo"): 42% and 7.8 per 10 minutes, at about
-400 ms per utterance. The closed-set ceiling, every utterance's best phrase with nothing rejected, is
-82% (91/83/71%), so no rejection can reach the targets (97%, 1 per 10 minutes): pocketsphinx's
-acoustic model fits espeak-ng's synthetic voices poorly, and worse in noise.
+67% heard (92/63/47% at 20/10/5 dB SNR; white and pink noise 81/86%, babble 35%), one taken for
+another phrase, 4.8 false commands per 10 minutes (the tuning voices: 73%, 0.9), 200 ms per
+utterance. With spectral subtraction instead of RNNoise, the benchmark before this one (six espeak-ng
+voices, babble of espeak-ng alone): 54% at 3.3. The closed-set ceiling, every utterance's best
+phrase with nothing rejected, is 84% (98/84/71%), so no rejection reaches the targets (97%, 1 per
+10 minutes) below 20 dB: pocketsphinx's acoustic model, trained on clean speech, loses words in
+noise and above all in other people's speech.
 """
 
 from __future__ import annotations
@@ -64,8 +66,12 @@ MARKERS = {"begin recording": "start", "finish recording": "stop", "delete recor
 MARKER_PHRASES = {kind: phrase for phrase, kind in MARKERS.items()}
 #: Every phrase the recogniser listens for.
 PHRASES = COMMANDS + tuple(MARKERS)
-#: Pronunciations beyond the dictionary's: British "stop" (the dictionary has only American AA).
-EXTRA_PRONUNCIATIONS = {"stop": ("S T AO P",)}
+#: Pronunciations beyond the dictionary's: British "stop" (the dictionary has only American AA) and
+#: Scottish and Northern "back", with the open /a/ that the American model hears as AA. Measured
+#: while developing, tuning voice ``en-gb-scotland``, "go back" at 20 dB: confidence 0.0 without it
+#: (under every threshold: virtual people in that voice could not send the robot back), 3.1-3.7
+#: with it; ``en-gb`` 0.8-3.9 before, 2.7-3.8 after; American voices unchanged.
+EXTRA_PRONUNCIATIONS = {"stop": ("S T AO P",), "go back": ("G OW B AA K",)}
 
 #: Energy frames, seconds (pocketsphinx's own frame rate).
 FRAME_S = 0.01
@@ -98,6 +104,10 @@ GRAMMAR_BEAMS = {"beam": 1e-80, "wbeam": 1e-60, "pbeam": 1e-80}
 #: audio 73/75/68%, RNNoise with this guard 93/95/67% (3 dB and 6 dB alike: the guard fires in
 #: babble, never in the others).
 MAX_SUPPRESSION_DB = 6.0
+#: ... and RNNoise itself heard speech there: its mean speech probability over the utterance (0.8-0.97
+#: for commands in any noise at 5-20 dB and for babble alone; random full-scale PCM bursts, which it
+#: rightly silences, 0.02-0.25), so noise it took out is never decoded as it came.
+MIN_SPEECH_PROBABILITY = 0.5
 #: The features of an utterance that the confidence weighs (:data:`CONFIDENCE_WEIGHTS`): grammar
 #: score over the phone loop's and over the best other phrase's, per frame (log base 1.0001, capped
 #: at 20); how far the phrase's length is from its usual (|log ratio| to :data:`EXPECTED_FRAMES`);
@@ -114,19 +124,20 @@ EXPECTED_FRAMES = {
 #: (tuning set, 126 commands, 9 minutes of other speech and noise, one threshold): margin over the
 #: phone loop alone kept 52% of commands at 5.5 false per 10 minutes; adding the other features 69%
 #: at 2.2. A score over pocketsphinx's general English model added nothing and cost 330 ms per
-#: utterance, so it is gone. Held out, the benchmark's: 54% at 3.3 false per 10 minutes, where the
-#: phone-loop margin alone, tuned the same way, hears 46% at 4.4.
-CONFIDENCE_WEIGHTS = (0.164, 0.091, -1.854, -0.692, -1.239)
+#: utterance, so it is gone. Held out, the benchmark's: 68% at 6.7 false per 10 minutes at the
+#: thresholds of false cost 20, where the phone-loop margin alone, tuned the same way, hears 64% at 6.7.
+CONFIDENCE_WEIGHTS = (0.158, 0.092, -1.475, -0.53, -1.073)
 CONFIDENCE_BIAS = {
-    "stop": 3.294, "follow me": 3.381, "open gripper": 2.483, "go back": 3.142,
-    "begin recording": 3.214, "finish recording": 3.197, "delete recording": 2.51,
+    "stop": 3.029, "follow me": 3.057, "open gripper": 2.184, "go back": 2.54,
+    "begin recording": 2.861, "finish recording": 2.824, "delete recording": 2.153,
 }
 #: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per phrase: experiments/voice_commands.py's
-#: operating point where a false command costs 20 missed ones, tuned on its six tuning voices (the
-#: fewest false commands there: 5.5 per 10 minutes, 59% heard). Held out: 54% heard, 3.3 false.
+#: operating point, tuned on its eight tuning voices where a false command costs 20 missed ones (76%
+#: heard, 1.9 false per 10 minutes), each raised by 0.25 so that the false ones there meet the
+#: target (73%, 0.9). Held out: 67% heard, 4.8 false per 10 minutes.
 THRESHOLDS = {
-    "stop": 1.71, "follow me": 0.78, "open gripper": 1.57, "go back": 1.06,
-    "begin recording": 0.43, "finish recording": 0.54, "delete recording": 2.27,
+    "stop": 1.54, "follow me": 0.91, "open gripper": 1.76, "go back": 2.44,
+    "begin recording": 0.3, "finish recording": 0.51, "delete recording": 2.14,
 }
 
 _LOG_BASE = math.log(1.0001)
@@ -216,18 +227,22 @@ class Recognizer:
         pieces = utterances(samples_16k)
         if not pieces:
             return []
-        cleaned = denoise(samples_16k)
+        cleaned, speech = denoise(samples_16k)
         return [found for start_s, end_s in pieces
-                if (found := self.hear_piece(samples_16k, cleaned, start_s, end_s)) is not None]
+                if (found := self.hear_piece(samples_16k, cleaned, speech, start_s, end_s)) is not None]
 
-    def hear_piece(self, heard_16k: np.ndarray, cleaned_16k: np.ndarray, start_s: float, end_s: float) -> Heard | None:
+    def hear_piece(self, heard_16k: np.ndarray, cleaned_16k: np.ndarray, speech: np.ndarray, start_s: float,
+                   end_s: float) -> Heard | None:
         """The phrase heard in one utterance (:data:`PAD_S` either side), if its confidence reaches its
-        threshold; times from the start of the audio. ``cleaned_16k`` is ``heard_16k`` denoised; it is
-        decoded unless it lost more than :data:`MAX_SUPPRESSION_DB` of the utterance (step 3)."""
+        threshold; times from the start of the audio. ``cleaned_16k`` and ``speech`` are ``heard_16k``
+        denoised and RNNoise's speech probability per 10 ms frame; the denoised audio is decoded unless
+        RNNoise took the words out with the noise (step 3)."""
         lo, hi = max(int((start_s - PAD_S) * RATE_HZ), 0), int((end_s + PAD_S) * RATE_HZ)
         spoken = slice(int(start_s * RATE_HZ), int(end_s * RATE_HZ))
-        kept_db = _level_db(cleaned_16k[spoken]) - _level_db(heard_16k[spoken])
-        found = self.decode((cleaned_16k if kept_db >= -MAX_SUPPRESSION_DB else heard_16k)[lo:hi])
+        muted = _level_db(cleaned_16k[spoken]) - _level_db(heard_16k[spoken]) < -MAX_SUPPRESSION_DB
+        frames = speech[int(start_s / FRAME_S) : int(end_s / FRAME_S) + 1]
+        words_there = len(frames) > 0 and float(np.mean(frames)) >= MIN_SPEECH_PROBABILITY
+        found = self.decode((heard_16k if muted and words_there else cleaned_16k)[lo:hi])
         if found is None or found.margin < self.thresholds[found.phrase]:
             return None
         offset = lo / RATE_HZ
