@@ -126,18 +126,18 @@ EXPECTED_FRAMES = {
 #: at 2.2. A score over pocketsphinx's general English model added nothing and cost 330 ms per
 #: utterance, so it is gone. Held out, the benchmark's: 68% at 6.7 false per 10 minutes at the
 #: thresholds of false cost 20, where the phone-loop margin alone, tuned the same way, hears 64% at 6.7.
-CONFIDENCE_WEIGHTS = (0.158, 0.092, -1.475, -0.53, -1.073)
+CONFIDENCE_WEIGHTS = (0.157, 0.092, -1.403, -0.508, -1.056)
 CONFIDENCE_BIAS = {
-    "stop": 3.029, "follow me": 3.057, "open gripper": 2.184, "go back": 2.54,
-    "begin recording": 2.861, "finish recording": 2.824, "delete recording": 2.153,
+    "stop": 2.876, "follow me": 2.946, "open gripper": 2.128, "go back": 2.469,
+    "begin recording": 2.773, "finish recording": 2.674, "delete recording": 2.074,
 }
 #: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per phrase: experiments/voice_commands.py's
 #: operating point, tuned on its eight tuning voices where a false command costs 20 missed ones (76%
 #: heard, 1.9 false per 10 minutes), each raised by 0.25 so that the false ones there meet the
 #: target (73%, 0.9). Held out: 67% heard, 4.8 false per 10 minutes.
 THRESHOLDS = {
-    "stop": 1.54, "follow me": 0.91, "open gripper": 1.76, "go back": 2.44,
-    "begin recording": 0.3, "finish recording": 0.51, "delete recording": 2.14,
+    "stop": 1.43, "follow me": 0.85, "open gripper": 1.77, "go back": 2.4,
+    "begin recording": 0.28, "finish recording": 0.41, "delete recording": 2.1,
 }
 
 _LOG_BASE = math.log(1.0001)
