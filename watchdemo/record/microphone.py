@@ -13,10 +13,10 @@ recording decoded offline (``watchdemo voice``) and the live stream decoded as i
    ``160 k`` to ``160 (k + 1)``.
 
 RNNoise replaced spectral subtraction against a running minimum, written here: in white and pink
-noise it keeps words the subtraction lost (best phrase, nothing rejected, six held-out voices:
-93/95% against 85/88%), but in babble it mutes the speaker with the crowd, which the recogniser
-guards against (:data:`watchdemo.record.voice.MAX_SUPPRESSION_DB`). It costs about 0.35 ms of one
-core per 10 ms frame (3.5% of a core in real time).
+noise it keeps words the subtraction lost (best phrase, nothing rejected, six of the benchmark's
+held-out voices in draws of their own: 93/95% against 85/88%), but in babble it mutes the speaker
+with the crowd, which the recogniser guards against (:data:`watchdemo.record.voice.MAX_SUPPRESSION_DB`).
+It costs about 0.35 ms of one core per 10 ms frame (3.5% of a core in real time).
 """
 
 from __future__ import annotations

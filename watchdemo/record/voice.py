@@ -27,13 +27,13 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
 Held out (eight other voices, six of espeak-ng's and two of flite's recorded speakers, at
 130/160/190 wpm, 504 commands and markers, 10.5 minutes of other speech and noise;
 ``nice -n 15 .venv/bin/python experiments/voice_commands.py``, ``experiments/results/voice_commands.json``):
-67% heard (92/63/47% at 20/10/5 dB SNR; white and pink noise 81/86%, babble 35%), one taken for
-another phrase, 4.8 false commands per 10 minutes (the tuning voices: 73%, 0.9), 200 ms per
-utterance. With spectral subtraction instead of RNNoise, the benchmark before this one (six espeak-ng
-voices, babble of espeak-ng alone): 54% at 3.3. The closed-set ceiling, every utterance's best
-phrase with nothing rejected, is 84% (98/84/71%), so no rejection reaches the targets (97%, 1 per
-10 minutes) below 20 dB: pocketsphinx's acoustic model, trained on clean speech, loses words in
-noise and above all in other people's speech.
+62% heard (86/60/40% at 20/10/5 dB SNR; white and pink noise 74/80%, babble 32%), two taken for
+another phrase, 1.9 false commands per 10 minutes (the tuning voices: 71%, 0.9), 230 ms per
+utterance on two busy cores. The recogniser before RNNoise (spectral subtraction, no Scottish
+"back"), fitted the same way on the same benchmark: 48% heard, 3.8 false per 10 minutes. The
+closed-set ceiling, every utterance's best phrase with nothing rejected, is 84% (98/83/71%), so no
+rejection reaches the targets (97%, 1 per 10 minutes) below 20 dB: pocketsphinx's acoustic model,
+trained on clean speech, loses words in noise and above all in other people's speech.
 """
 
 from __future__ import annotations
@@ -97,9 +97,10 @@ PAD_S = 0.3
 #: Beam widths of the grammar search: with the defaults (1e-48) the right phrase is pruned for voices
 #: far from the acoustic model's (measured while developing: British "stop" came out as "open").
 GRAMMAR_BEAMS = {"beam": 1e-80, "wbeam": 1e-60, "pbeam": 1e-80}
-#: An utterance that denoising made this much quieter lost words, not just noise: with the noise at
-#: 5 dB SNR or less, taking all of it out takes 1.2 dB. Measured while developing (168 utterances
-#: of six held-out voices per noise kind, best phrase with nothing rejected): RNNoise everywhere
+#: An utterance that denoising made this much quieter lost words, not just noise: with the speech 5 dB
+#: or more above the noise, taking all the noise out takes at most 1.2 dB. Measured while developing
+#: (84 utterances per noise kind in six of the benchmark's held-out voices, other draws than its
+#: own, so this choice saw those voices; best phrase with nothing rejected): RNNoise everywhere
 #: 93/95/39% right in white/pink/babble noise, the spectral subtraction it replaced 85/88/74%, raw
 #: audio 73/75/68%, RNNoise with this guard 93/95/67% (3 dB and 6 dB alike: the guard fires in
 #: babble, never in the others).
@@ -124,17 +125,17 @@ EXPECTED_FRAMES = {
 #: (tuning set, 126 commands, 9 minutes of other speech and noise, one threshold): margin over the
 #: phone loop alone kept 52% of commands at 5.5 false per 10 minutes; adding the other features 69%
 #: at 2.2. A score over pocketsphinx's general English model added nothing and cost 330 ms per
-#: utterance, so it is gone. Held out, the benchmark's: 68% at 6.7 false per 10 minutes at the
-#: thresholds of false cost 20, where the phone-loop margin alone, tuned the same way, hears 64% at 6.7.
+#: utterance, so it is gone. Held out, the benchmark's: 65% at 4.8 false per 10 minutes at the
+#: thresholds of false cost 20, where the phone-loop margin alone, tuned the same way, hears 61% at 5.7.
 CONFIDENCE_WEIGHTS = (0.157, 0.092, -1.403, -0.508, -1.056)
 CONFIDENCE_BIAS = {
     "stop": 2.876, "follow me": 2.946, "open gripper": 2.128, "go back": 2.469,
     "begin recording": 2.773, "finish recording": 2.674, "delete recording": 2.074,
 }
 #: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per phrase: experiments/voice_commands.py's
-#: operating point, tuned on its eight tuning voices where a false command costs 20 missed ones (76%
-#: heard, 1.9 false per 10 minutes), each raised by 0.25 so that the false ones there meet the
-#: target (73%, 0.9). Held out: 67% heard, 4.8 false per 10 minutes.
+#: operating point, tuned on its eight tuning voices where a false command costs 20 missed ones (74%
+#: heard, 4.7 false per 10 minutes), each raised by 0.25 so that the false ones there meet the
+#: target (71%, 0.9). Held out: 62% heard, 1.9 false per 10 minutes.
 THRESHOLDS = {
     "stop": 1.43, "follow me": 0.85, "open gripper": 1.77, "go back": 2.4,
     "begin recording": 0.28, "finish recording": 0.41, "delete recording": 2.1,
