@@ -81,8 +81,8 @@ FALSE_COSTS = (20.0, 5.0, 2.0)
 #: The operating point whose thresholds :data:`watchdemo.record.voice.THRESHOLDS` holds: the
 #: thresholds tuned at this false cost (of :data:`FALSE_COSTS` the one with the fewest false
 #: commands on the tuning set), each raised by the least of :data:`STRICTER_BY` that brings the
-#: tuning set's false commands to :data:`FALSE_TARGET_PER_10_MIN` (no higher cost does: at 20, 50
-#: and 100 the same two false commands remain, from phrases that no other rejects).
+#: tuning set's false commands to :data:`FALSE_TARGET_PER_10_MIN` (no higher cost does: tuned
+#: phrase by phrase at 50, 100 or 1000, three false commands remain there, 2.8 per 10 minutes).
 MODULE_FALSE_COST = 20.0
 #: Raises of every threshold tried, in log odds.
 STRICTER_BY = tuple(0.25 * k for k in range(13))
@@ -333,13 +333,13 @@ def stored_tracks(stored: dict, name: str, voices, speeds, seed: int) -> tuple[l
     def rebuilt(candidates):
         return [voice.Heard(p, a, b, m, tuple(f)) for p, a, b, m, f in candidates]
 
-    laid_out = make_tracks(voices, speeds, seed, True) + make_tracks(voices, speeds, seed + 500, False)
+    commands, sentences = make_tracks(voices, speeds, seed, True), make_tracks(voices, speeds, seed + 500, False)
     candidates = stored[name]["candidates"]
-    tracks = [Track(said, snr, kind, seconds, rebuilt(c), {}) for (said, seconds, snr, kind, _), c in zip(laid_out, candidates)]
+    tracks = [Track(said, snr, kind, seconds, rebuilt(c), {})
+              for (said, seconds, snr, kind, _), c in zip(commands + sentences, candidates)]
     noise = [Track([], snr, kind, NOISE_ONLY_S, rebuilt(c), {})
-             for (snr, kind), c in zip([(snr, kind) for snr in SNRS_DB for kind in NOISE_KINDS], candidates[len(laid_out):])]
-    n_commands = len(make_tracks(voices, speeds, seed, True))
-    return tracks[:n_commands], tracks[n_commands:] + noise
+             for (snr, kind), c in zip([(snr, kind) for snr in SNRS_DB for kind in NOISE_KINDS], candidates[len(tracks):])]
+    return tracks[: len(commands)], tracks[len(commands) :] + noise
 
 
 def kws_heard(threshold: float):
@@ -393,8 +393,9 @@ def main() -> int:
         rescore(commands + other, fitted)
     tuned = {cost: tune(*sets["tuning"], cost) for cost in FALSE_COSTS}
     module_thresholds, stricter_by = stricter(tuned[MODULE_FALSE_COST], *sets["tuning"])
-    kws_best = min(KWS_THRESHOLDS, key=lambda th: (1 - score(sets["tuning"][0], kws_heard(th))["recognised"])
-                   + FALSE_COSTS[0] * false_rate(sets["tuning"][1], kws_heard(th))["per_10_min"] / 100)
+    kws_best = None if stored else min(
+        KWS_THRESHOLDS, key=lambda th: (1 - score(sets["tuning"][0], kws_heard(th))["recognised"])
+        + FALSE_COSTS[0] * false_rate(sets["tuning"][1], kws_heard(th))["per_10_min"] / 100)  # nothing to spot when rescoring
     module_fit = {"weights": list(voice.CONFIDENCE_WEIGHTS), "bias": voice.CONFIDENCE_BIAS, "expected_frames": voice.EXPECTED_FRAMES}
     report: dict = {"confidence": fitted, "module_confidence_up_to_date": fitted == module_fit,
                     "thresholds": {str(cost): t for cost, t in tuned.items()}, "module_thresholds": voice.THRESHOLDS,

@@ -69,8 +69,7 @@ class MicrophoneStream:
         self._down = _soxr_stream(RNNOISE_RATE_HZ, RATE_HZ)
         self._state = self._lib.rnnoise_create(None)
         self._pending = np.zeros(0, np.float32)  # 48 kHz samples short of a whole frame
-        self._lag = RNNOISE_DELAY  # RNNoise's leading samples still to drop
-        self._lag_frames = RNNOISE_DELAY // RNNOISE_FRAME  # and their speech probabilities
+        self._lag = RNNOISE_DELAY  # RNNoise's leading samples still to drop (whole frames)
         self._frames = 0  # speech probabilities put out
         self._heard = 0  # 16 kHz samples put out as heard
         self._cleaned = 0  # and denoised
@@ -95,11 +94,9 @@ class MicrophoneStream:
         whole = len(frames) // RNNOISE_FRAME * RNNOISE_FRAME
         self._pending = frames[whole:]
         cleaned, speech = self._rnnoise(frames[:whole])
-        drop = min(self._lag, len(cleaned))
+        drop = min(self._lag, len(cleaned))  # whole frames: both are
         self._lag -= drop
-        dropped_frames = min(self._lag_frames, len(speech))
-        self._lag_frames -= dropped_frames
-        speech = speech[dropped_frames:]
+        speech = speech[drop // RNNOISE_FRAME :]
         cleaned = _int16(self._down.resample_chunk(cleaned[drop:], last=last))
         if last:
             cleaned = np.concatenate([cleaned, np.zeros(max(self._heard - self._cleaned - len(cleaned), 0), np.int16)])
