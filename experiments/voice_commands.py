@@ -5,7 +5,7 @@ on its own with 0.8-1.6 s between phrases, over white, pink or babble noise at 2
 (in the recogniser's band), then recognised by :mod:`watchdemo.record.voice` from the 44 kHz track
 as the watch streams it. Two disjoint sets:
 
-- tuning: :data:`TUNING_VOICES` at 130, 160 and 190 wpm, seeds from 0: the confidence and the per-phrase thresholds are fitted here;
+- tuning: :data:`TUNING_VOICES` at 130, 160 and 190 wpm, seeds from 0: the confidence and the thresholds per pronunciation variant are fitted here;
 - held out: :data:`HELD_OUT_VOICES` at 130, 160 and 190 wpm, seeds from 1000: the figures to report.
 
 False commands are counted in non-command speech (espeak reading ordinary sentences, long and
@@ -183,7 +183,7 @@ def keyphrase_spot(samples_16k: np.ndarray, threshold: float) -> list[tuple[str,
 
 
 def accepted(track: Track, thresholds: dict[str, float]) -> list[tuple[str, float, float]]:
-    return [(h.phrase, h.start_s, h.end_s) for h in track.candidates if h.margin >= thresholds[h.phrase]]
+    return [(h.phrase, h.start_s, h.end_s) for h in track.candidates if h.margin >= thresholds[h.variant]]
 
 
 def heard(thresholds: dict[str, float]):
@@ -238,13 +238,15 @@ def false_rate(tracks: list[Track], heard_of) -> dict:
 
 
 def tune(commands: list[Track], other: list[Track], false_cost: float) -> dict[str, float]:
-    """Per phrase, the threshold that minimises misses + ``false_cost`` x false commands on the tuning set."""
+    """Per pronunciation variant, the threshold that minimises its phrase's misses + ``false_cost`` x
+    false commands on the tuning set (each utterance decodes as one variant, so they tune apart)."""
     thresholds = {}
-    for phrase in voice.PHRASES:
-        margins = sorted({h.margin for t in commands + other for h in t.candidates if h.phrase == phrase and math.isfinite(h.margin)})
+    for variant in voice.VARIANTS:
+        phrase = voice.phrase_of(variant)
+        margins = sorted({h.margin for t in commands + other for h in t.candidates if h.variant == variant and math.isfinite(h.margin)})
         best = None
         for candidate in [m - 1e-6 for m in margins[:1]] + [m + 1e-6 for m in margins]:
-            trial = {**dict.fromkeys(voice.PHRASES, math.inf), phrase: candidate}
+            trial = {**dict.fromkeys(voice.VARIANTS, math.inf), variant: candidate}
             result = score(commands, heard(trial))
             misses = sum(n for q, n in result["confusion"][phrase].items() if q != phrase)
             false = result["extra_detections"] + sum(len(accepted(t, trial)) for t in other)
@@ -252,7 +254,7 @@ def tune(commands: list[Track], other: list[Track], false_cost: float) -> dict[s
             cost = misses + false_cost * false
             if best is None or cost < best[0]:
                 best = (cost, candidate)
-        thresholds[phrase] = round(best[1], 2) if best is not None else 0.0
+        thresholds[variant] = round(best[1], 2) if best is not None else 0.0
     return thresholds
 
 
@@ -285,13 +287,13 @@ def fit_confidence(commands: list[Track], other: list[Track]) -> dict:
                 frames.setdefault(h.phrase, []).append(round((h.end_s - h.start_s) / voice.FRAME_S))
     expected = {p: float(np.median(frames[p])) if p in frames else voice.EXPECTED_FRAMES[p] for p in voice.PHRASES}
     rows = [(t, h) for t in commands + other for h in t.candidates if h.features]
-    x = np.array([features(h, expected) + [1.0 * (h.phrase == p) for p in voice.PHRASES] for _, h in rows])
+    x = np.array([features(h, expected) + [1.0 * (h.variant == v) for v in voice.VARIANTS] for _, h in rows])
     y = np.array([1.0 * (t in commands and is_right(t, h)) for t, h in rows])
     n = len(voice.FEATURES)
     mu, sd = x.mean(0), x.std(0) + 1e-9
     mu[n:], sd[n:] = 0.0, 1.0
-    # Standardised features and the phrases' offsets are penalised, the common intercept is not: a
-    # phrase that no other speech decodes as would otherwise get an offset without bound.
+    # Standardised features and the variants' offsets are penalised, the common intercept is not: a
+    # variant that no other speech decodes as would otherwise get an offset without bound.
     z = np.hstack([(x - mu) / sd, np.ones((len(x), 1))])
 
     def loss(w):
@@ -307,13 +309,13 @@ def fit_confidence(commands: list[Track], other: list[Track]) -> dict:
     w = fitted[:-1] / sd
     bias = fitted[-1] - float(np.sum(w * mu))
     return {"weights": [round(float(v), 3) for v in w[:n]],
-            "bias": {p: round(float(bias + w[n + i]), 3) for i, p in enumerate(voice.PHRASES)}, "expected_frames": expected}
+            "bias": {v: round(float(bias + w[n + i]), 3) for i, v in enumerate(voice.VARIANTS)}, "expected_frames": expected}
 
 
 def rescore(tracks: list[Track], fitted: dict) -> None:
     """Replace each candidate's confidence with the fitted model's (thresholds are tuned on these)."""
     for t in tracks:
-        t.candidates = [dataclasses.replace(h, margin=fitted["bias"][h.phrase] + sum(
+        t.candidates = [dataclasses.replace(h, margin=fitted["bias"][h.variant] + sum(
             w * f for w, f in zip(fitted["weights"], features(h, fitted["expected_frames"])))) if h.features else h for h in t.candidates]
 
 
@@ -331,7 +333,7 @@ def stored_tracks(stored: dict, name: str, voices, speeds, seed: int) -> tuple[l
     """A set's tracks as a full run decoded them: what was said laid out again (deterministic), the
     candidates (thresholds off) and their features read back from that run's results."""
     def rebuilt(candidates):
-        return [voice.Heard(p, a, b, m, tuple(f)) for p, a, b, m, f in candidates]
+        return [voice.Heard(voice.phrase_of(v), a, b, m, v, tuple(f)) for v, a, b, m, f in candidates]
 
     commands, sentences = make_tracks(voices, speeds, seed, True), make_tracks(voices, speeds, seed + 500, False)
     candidates = stored[name]["candidates"]
@@ -366,7 +368,7 @@ def main() -> int:
     args = parser.parse_args()
     held_out_speeds = (160,) if args.quick else SPEEDS_WPM
     tuning_speeds = (160,) if args.quick else TUNING_SPEEDS_WPM
-    off = dict.fromkeys(voice.PHRASES, -math.inf)
+    off = dict.fromkeys(voice.VARIANTS, -math.inf)
     began = time.perf_counter()
     sets = {}
     stored = json.loads(args.out.read_text()) if args.rescore else None
@@ -421,7 +423,7 @@ def main() -> int:
                 "threshold": kws_best, **score(commands, kws_heard(kws_best)), "false": false_rate(other, kws_heard(kws_best))},
         })
         # What was decoded, thresholds off, so that other operating points can be read off without decoding.
-        report[name]["candidates"] = [[[h.phrase, round(h.start_s, 2), round(h.end_s, 2), round(h.margin, 3) if math.isfinite(h.margin) else 1e9,
+        report[name]["candidates"] = [[[h.variant, round(h.start_s, 2), round(h.end_s, 2), round(h.margin, 3) if math.isfinite(h.margin) else 1e9,
                                         [round(f, 3) for f in h.features]]
                                        for h in t.candidates] for t in commands + other]
     report["seconds"] = stored["seconds"] if stored else round(time.perf_counter() - began, 1)

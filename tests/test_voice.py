@@ -46,6 +46,17 @@ def test_each_command_is_heard_at_its_time(recognizer):
         assert abs(h.start_s - u.t_s) <= PAD_S + 0.02  # the phrase can take in the padding (PAD_S)
 
 
+def test_an_accent_is_heard_as_its_own_pronunciation_with_its_own_threshold(recognizer):
+    """Scottish "go back" decodes as the open-/a/ variant, American as the dictionary's, and each is
+    held to its own threshold (one per phrase let the variant's false alarms silence American voices)."""
+    said = [Utterance(0.8, "go back", "en-gb-scotland"), Utterance(3.0, "go back", "en-us+f3")]
+    heard = hear(speech_track(said, 5.5, snr_db=20, noise_kind="pink", seed=1), RATE, recognizer)
+    assert [(h.phrase, h.variant) for h in heard] == [("go back", "go back/scottish"), ("go back", "go back")]
+    assert all(h.margin >= recognizer.thresholds[h.variant] for h in heard)
+    strict = Recognizer(thresholds={"go back/scottish": float("inf")})
+    assert [h.variant for h in hear(speech_track(said, 5.5, snr_db=20, noise_kind="pink", seed=1), RATE, strict)] == ["go back"]
+
+
 def test_flite_voices_speak_at_their_pace_and_are_heard(recognizer):
     from watchdemo.sim.speech import BABBLE_TEXT, FLITE_VOICES, synthesize
 
@@ -71,7 +82,7 @@ def test_markers_are_heard_in_white_noise_at_10_db(recognizer):
     track = speech_track(said, 5.5, snr_db=10, noise_kind="white", seed=1)
     heard = hear(track, RATE, recognizer)
     assert [h.phrase for h in heard] == [u.text for u in said]
-    assert all(len(h.features) == len(FEATURES) and h.margin >= recognizer.thresholds[h.phrase] for h in heard)
+    assert all(len(h.features) == len(FEATURES) and h.margin >= recognizer.thresholds[h.variant] for h in heard)
 
 
 def test_ordinary_speech_and_noise_give_no_command(recognizer):

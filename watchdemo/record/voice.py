@@ -19,7 +19,8 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
    best rival), and against any sequence of phones (what else it could have been).
 5. The phrase is heard when its confidence, a logistic regression over how far its score beats the
    phone loop's and the rival's, how far its length is from the phrase's usual one, and the length
-   of the utterance (:data:`CONFIDENCE_WEIGHTS`), reaches its threshold (:data:`THRESHOLDS`).
+   of the utterance (:data:`CONFIDENCE_WEIGHTS`), reaches the threshold of the pronunciation it
+   was heard in (:data:`THRESHOLDS`, :data:`EXTRA_PRONUNCIATIONS`).
    Measured while developing, on the tuning voices: the phone-loop margin alone, the old rule, kept
    52% of commands at 5.5 false ones per 10 minutes; all the features 69% at 2.2. A margin over
    pocketsphinx's general English model added nothing and cost 330 ms per utterance.
@@ -27,10 +28,12 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
 Held out (eight other voices, six of espeak-ng's and two of flite's recorded speakers, at
 130/160/190 wpm, 504 commands and markers, 10.5 minutes of other speech and noise;
 ``nice -n 15 .venv/bin/python experiments/voice_commands.py``, ``experiments/results/voice_commands.json``):
-62% heard (86/60/40% at 20/10/5 dB SNR; white and pink noise 74/80%, babble 32%), two taken for
-another phrase, 1.9 false commands per 10 minutes (the tuning voices: 71%, 0.9), 230 ms per
-utterance on two busy cores. The recogniser before RNNoise (spectral subtraction, no Scottish
-"back"), fitted the same way on the same benchmark: 48% heard, 3.8 false per 10 minutes. The
+66% heard (91/63/45% at 20/10/5 dB SNR; white and pink noise 82/85%, babble 33%), three taken for
+another phrase, 3.8 false commands per 10 minutes, three of them "go back" (the tuning voices: 73%,
+0.9), 220 ms per utterance on two busy cores. With one threshold per phrase instead of one per
+pronunciation: 62% heard ("go back" 42%, now 69%), 1.9 false. The recogniser before RNNoise
+(spectral subtraction, no Scottish "back"), fitted the same way on the same benchmark: 48% heard,
+3.8 false per 10 minutes. The
 closed-set ceiling, every utterance's best phrase with nothing rejected, is 84% (98/83/71%), so no
 rejection reaches the targets (97%, 1 per 10 minutes) below 20 dB: pocketsphinx's acoustic model,
 trained on clean speech, loses words in noise and above all in other people's speech.
@@ -66,12 +69,24 @@ MARKERS = {"begin recording": "start", "finish recording": "stop", "delete recor
 MARKER_PHRASES = {kind: phrase for phrase, kind in MARKERS.items()}
 #: Every phrase the recogniser listens for.
 PHRASES = COMMANDS + tuple(MARKERS)
-#: Pronunciations beyond the dictionary's: British "stop" (the dictionary has only American AA) and
-#: Scottish and Northern "back", with the open /a/ that the American model hears as AA. Measured
-#: while developing, tuning voice ``en-gb-scotland``, "go back" at 20 dB: confidence 0.0 without it
-#: (under every threshold: virtual people in that voice could not send the robot back), 3.1-3.7
-#: with it; ``en-gb`` 0.8-3.9 before, 2.7-3.8 after; American voices unchanged.
-EXTRA_PRONUNCIATIONS = {"stop": ("S T AO P",), "go back": ("G OW B AA K",)}
+#: Pronunciations beyond the dictionary's, each a variant ``phrase/accent`` with a confidence offset
+#: and a threshold of its own (:data:`CONFIDENCE_BIAS`, :data:`THRESHOLDS`): British "stop" (the
+#: dictionary has only American AA) and Scottish and Northern "back", with the open /a/ that the
+#: American model hears as AA. Measured while developing, tuning voice ``en-gb-scotland``, "go back"
+#: at 20 dB: confidence 0.0 without it (under every threshold: virtual people in that voice could
+#: not send the robot back), 3.1-3.7 with it; ``en-gb`` 0.8-3.9 before, 2.7-3.8 after; American
+#: voices unchanged. With one threshold per phrase, the other speech that the Scottish "back" lets
+#: through raised "go back"'s threshold from 1.06 to 2.4, and held-out American voices lost their
+#: "go back" (the intervention's two failures at 85% placed): hence thresholds per variant.
+EXTRA_PRONUNCIATIONS = {"stop/british": "S T AO P", "go back/scottish": "G OW B AA K"}
+#: Every pronunciation the recogniser tells apart: each phrase as the dictionary says it (named by
+#: the phrase) and :data:`EXTRA_PRONUNCIATIONS`.
+VARIANTS = PHRASES + tuple(EXTRA_PRONUNCIATIONS)
+
+
+def phrase_of(variant: str) -> str:
+    """The phrase a pronunciation variant says (``"go back/scottish"``: ``"go back"``)."""
+    return variant.split("/")[0]
 
 #: Energy frames, seconds (pocketsphinx's own frame rate).
 FRAME_S = 0.01
@@ -120,25 +135,27 @@ EXPECTED_FRAMES = {
     "begin recording": 102.0, "finish recording": 99.0, "delete recording": 99.0,
 }
 #: Logistic regression of "this is the phrase said" on :data:`FEATURES`, fitted on the tuning voices
-#: by experiments/voice_commands.py (L2 0.01 on standardised features and the phrases' offsets): the
-#: log odds are ``CONFIDENCE_BIAS[phrase] + sum(weight * feature)``. Measured while developing
+#: by experiments/voice_commands.py (L2 0.01 on standardised features and the pronunciations'
+#: offsets): the log odds are ``CONFIDENCE_BIAS[variant] + sum(weight * feature)``. Measured while developing
 #: (tuning set, 126 commands, 9 minutes of other speech and noise, one threshold): margin over the
 #: phone loop alone kept 52% of commands at 5.5 false per 10 minutes; adding the other features 69%
 #: at 2.2. A score over pocketsphinx's general English model added nothing and cost 330 ms per
-#: utterance, so it is gone. Held out, the benchmark's: 65% at 4.8 false per 10 minutes at the
-#: thresholds of false cost 20, where the phone-loop margin alone, tuned the same way, hears 61% at 5.7.
-CONFIDENCE_WEIGHTS = (0.157, 0.092, -1.403, -0.508, -1.056)
+#: utterance, so it is gone. Held out, the benchmark's: 69% at 6.7 false per 10 minutes at the
+#: thresholds of false cost 20, where the phone-loop margin alone, tuned the same way, hears 64% at 8.6.
+CONFIDENCE_WEIGHTS = (0.157, 0.092, -1.403, -0.555, -1.073)
 CONFIDENCE_BIAS = {
-    "stop": 2.876, "follow me": 2.946, "open gripper": 2.128, "go back": 2.469,
-    "begin recording": 2.773, "finish recording": 2.674, "delete recording": 2.074,
+    "stop": 2.733, "follow me": 3.008, "open gripper": 2.192, "go back": 2.612,
+    "begin recording": 2.839, "finish recording": 2.74, "delete recording": 2.14,
+    "stop/british": 2.899, "go back/scottish": 2.513,
 }
-#: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per phrase: experiments/voice_commands.py's
-#: operating point, tuned on its eight tuning voices where a false command costs 20 missed ones (74%
-#: heard, 4.7 false per 10 minutes), each raised by 0.25 so that the false ones there meet the
-#: target (71%, 0.9). Held out: 62% heard, 1.9 false per 10 minutes.
+#: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per pronunciation (:data:`VARIANTS`):
+#: experiments/voice_commands.py's operating point, tuned on its eight tuning voices where a false
+#: command costs 20 missed ones (76% heard, 6.6 false per 10 minutes), each raised by 0.25 so that
+#: the false ones there meet the target (73%, 0.9). Held out: 66% heard, 3.8 false per 10 minutes.
 THRESHOLDS = {
-    "stop": 1.43, "follow me": 0.85, "open gripper": 1.77, "go back": 2.4,
-    "begin recording": 0.28, "finish recording": 0.41, "delete recording": 2.1,
+    "stop": 1.2, "follow me": 0.87, "open gripper": 1.77, "go back": 0.87,
+    "begin recording": 0.3, "finish recording": 0.42, "delete recording": 2.11,
+    "stop/british": 1.41, "go back/scottish": 2.4,
 }
 
 _LOG_BASE = math.log(1.0001)
@@ -154,6 +171,7 @@ class Heard:
         start_s, end_s: where it was said, seconds from the start of the audio given.
         margin: its confidence, the log odds that it is the phrase said (at least its threshold;
             :data:`CONFIDENCE_WEIGHTS`).
+        variant: how it was said, one of :data:`VARIANTS` (the phrase itself, or an extra pronunciation).
         features: what the confidence weighed, in the order of :data:`FEATURES`.
     """
 
@@ -161,6 +179,7 @@ class Heard:
     start_s: float
     end_s: float
     margin: float
+    variant: str
     features: tuple[float, ...] = ()
 
 
@@ -188,7 +207,7 @@ class Recognizer:
 
     Args:
         phrases: the phrases to listen for (default :data:`PHRASES`); words must be in the dictionary.
-        thresholds: minimum confidence per phrase (default :data:`THRESHOLDS`).
+        thresholds: minimum confidence per pronunciation variant (default :data:`THRESHOLDS`).
     """
 
     def __init__(self, phrases: Sequence[str] = PHRASES, thresholds: dict[str, float] | None = None):
@@ -200,15 +219,18 @@ class Recognizer:
             hmm=os.path.join(model, "en-us", "en-us"), dict=os.path.join(model, "en-us", "cmudict-en-us.dict"),
             loglevel="FATAL", bestpath=False, **GRAMMAR_BEAMS,
         )
-        self._tokens: dict[str, str] = {}
+        self._tokens: dict[str, str] = {}  # grammar word -> phrase
+        self._variants: dict[str, str] = {}  # grammar word -> pronunciation variant
         for phrase in phrases:
             words = [self._grammar.lookup_word(word) for word in phrase.split()]
             if None in words:
                 raise ValueError(f"{phrase!r}: not every word is in pocketsphinx's dictionary")
-            for number, pronunciation in enumerate((" ".join(words), *EXTRA_PRONUNCIATIONS.get(phrase, ()))):
+            extra = {v: sound for v, sound in EXTRA_PRONUNCIATIONS.items() if phrase_of(v) == phrase}
+            for number, (variant, sound) in enumerate({phrase: " ".join(words), **extra}.items()):
                 token = f"cmd_{phrase.replace(' ', '_')}_{number}"
-                self._grammar.add_word(token, pronunciation, True)
+                self._grammar.add_word(token, sound, True)
                 self._tokens[token] = phrase
+                self._variants[token] = variant
 
         def grammar(tokens: Iterable[str]) -> str:
             return f"#JSGF V1.0;\ngrammar commands;\npublic <command> = {' | '.join(tokens)};\n"
@@ -244,7 +266,7 @@ class Recognizer:
         frames = speech[int(start_s / FRAME_S) : int(end_s / FRAME_S) + 1]
         words_there = len(frames) > 0 and float(np.mean(frames)) >= MIN_SPEECH_PROBABILITY
         found = self.decode((heard_16k if muted and words_there else cleaned_16k)[lo:hi])
-        if found is None or found.margin < self.thresholds[found.phrase]:
+        if found is None or found.margin < self.thresholds[found.variant]:
             return None
         offset = lo / RATE_HZ
         return dataclasses.replace(found, start_s=found.start_s + offset, end_s=found.end_s + offset)
@@ -259,7 +281,7 @@ class Recognizer:
         words = [s for s in segments if s.word in self._tokens]
         if not words:
             return None
-        phrase = self._tokens[words[0].word]
+        phrase, variant = self._tokens[words[0].word], self._variants[words[0].word]
         frames = max(frames, 1)
         # A rival without a full path (nothing else fits) is as far behind as the cap.
         over = []
@@ -276,8 +298,8 @@ class Recognizer:
             over[0], over[1], abs(math.log(max(phrase_frames, 1) / EXPECTED_FRAMES.get(phrase, phrase_frames))),
             phrase_frames / frames, frames * FRAME_S,
         )
-        confidence = CONFIDENCE_BIAS.get(phrase, 0.0) + sum(w * f for w, f in zip(CONFIDENCE_WEIGHTS, features))
-        return Heard(phrase, first.start_frame * FRAME_S, (last.end_frame + 1) * FRAME_S, confidence, features)
+        confidence = CONFIDENCE_BIAS.get(variant, 0.0) + sum(w * f for w, f in zip(CONFIDENCE_WEIGHTS, features))
+        return Heard(phrase, first.start_frame * FRAME_S, (last.end_frame + 1) * FRAME_S, confidence, variant, features)
 
 
 def hear(samples: np.ndarray, rate_hz: int, recognizer: Recognizer | None = None) -> list[Heard]:
