@@ -2,11 +2,13 @@
 
 Each run is one virtual person (``watchdemo.live.virtual_person``) over real loopback UDP, through
 the whole live pipeline (recorder, streaming pose with 150 MC samples, voice process, task, follow
-gate, MuJoCo scene), in real time: about a minute a run. The people behind the behaviour's
-settings (patience, stillness, corrections) were seeds 3 to 8; the figures come from seeds 100 on,
-which nothing was tuned on. Voices are drawn per person from ``watchdemo.sim.speech.VOICES``.
+gate, MuJoCo scene), in real time: about half a minute a run. The people behind the behaviour's
+settings (patience, stillness, corrections) were seeds 3 to 8, and the voice's operating point
+(``experiments/voice_commands.py:MODULE_RAISE``) was chosen on seeds 100 to 119; the figures come
+from seeds 200 on, which nothing was tuned on. Voices are drawn per person from
+``watchdemo.sim.speech.VOICES``.
 
-    python experiments/intervention.py [--runs 20] [--seed 100] [--snr 20] [--noise pink] [--follow moves|places]
+    python experiments/intervention.py [--runs 20] [--seed 200] [--snr 20] [--noise pink] [--follow moves|places]
 
 Writes ``experiments/results/intervention.json``: the summary (``watchdemo intervention --json``'s
 line), every run, and the paper's table I for comparison (22.8 +- 7.3 s, 2.09 +- 0.97 cm, all
@@ -30,7 +32,7 @@ PAPER = {"time_s_mean": 22.8, "time_s_std": 7.3, "distance_cm_mean": 2.09, "dist
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=20)
-    parser.add_argument("--seed", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=200)
     parser.add_argument("--snr", type=float, default=20.0)
     parser.add_argument("--noise", default="pink")
     parser.add_argument("--follow", choices=FOLLOW_MODES, default="moves", help="what the robot follows (default: moves)")
@@ -49,7 +51,7 @@ def main() -> None:
         print(json.dumps(result.to_json()), flush=True)
     summary = summarise(results)
     record = {"summary": summary, "paper_table_1": PAPER, "seeds": [args.seed, args.seed + args.runs - 1],
-              "tuned_on_seeds": [3, 8], "snr_db": args.snr, "noise": args.noise, "follow": args.follow,
+              "tuned_on_seeds": {"behaviour": [3, 8], "voice_operating_point": [100, 119]}, "snr_db": args.snr, "noise": args.noise, "follow": args.follow,
               "seconds": round(time.perf_counter() - started, 1), "runs": [r.to_json() for r in results],
               "command": " ".join(["python", *sys.argv])}
     RESULTS.mkdir(exist_ok=True)

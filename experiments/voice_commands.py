@@ -79,15 +79,20 @@ KWS_THRESHOLDS = (1e-10, 1e-20, 1e-30)
 #: Operating points: a false command costs this many missed ones when thresholds are tuned.
 FALSE_COSTS = (20.0, 5.0, 2.0)
 #: The operating point whose thresholds :data:`watchdemo.record.voice.THRESHOLDS` holds: the
-#: thresholds tuned at this false cost (of :data:`FALSE_COSTS` the one with the fewest false
-#: commands on the tuning set), each raised by the least of :data:`STRICTER_BY` that brings the
-#: tuning set's false commands to :data:`FALSE_TARGET_PER_10_MIN` (no higher cost does: tuned
-#: phrase by phrase at 50, 100 or 1000, three false commands remain there, 2.8 per 10 minutes).
+#: thresholds tuned at this false cost on the whole tuning set, each raised by :data:`MODULE_RAISE`.
 MODULE_FALSE_COST = 20.0
-#: Raises of every threshold tried, in log odds.
+#: Thresholds tuned on a set see its few false commands one by one and shut each out, so their false
+#: rate there says little of other speech: tuned at cost 20, 0.9 per 10 minutes on the tuning set,
+#: 12.3 across its halves (:func:`cross_validated_curve`, which every run reports). The raise trades
+#: commands heard for false ones along that curve; the issue's false target needs +1.75 there (47%
+#: heard), the least cost there at false cost 20 is +1.0 (63%, 1.9), and with +1.0 the intervention's
+#: people of seeds 100-119 placed 70% (61 of 86 commands acted on; six runs failed on a command
+#: unheard three times, four of them "stop"), where +0.25 placed 95% (82 of 86; results
+#: ``intervention_raise1.json`` and ``intervention_seeds100.json``, ``experiments/intervention.py
+#: --seed 100``). So +0.25, chosen on those people; the intervention's figures come from seeds 200 on.
+MODULE_RAISE = 0.25
+#: Raises of every threshold at once, in log odds, whose figures :func:`cross_validated_curve` reports.
 STRICTER_BY = tuple(0.25 * k for k in range(13))
-#: The issue's target for false commands.
-FALSE_TARGET_PER_10_MIN = 1.0
 #: L2 penalty of the confidence's logistic regression, on standardised features.
 CONFIDENCE_L2 = 0.01
 #: A phrase heard this close to a said one (either side of it) belongs to it.
@@ -239,13 +244,20 @@ def false_rate(tracks: list[Track], heard_of) -> dict:
 
 def tune(commands: list[Track], other: list[Track], false_cost: float) -> dict[str, float]:
     """Per pronunciation variant, the threshold that minimises its phrase's misses + ``false_cost`` x
-    false commands on the tuning set (each utterance decodes as one variant, so they tune apart)."""
+    false commands on these tracks (each utterance decodes as one variant, so they tune apart).
+
+    The thresholds tried lie on a 0.001 grid, just above each margin (and at the lowest), and are
+    scored as they are stored: tried just above a margin and then rounded, a threshold could let
+    through the very candidate it was chosen to shut out.
+    """
     thresholds = {}
     for variant in voice.VARIANTS:
         phrase = voice.phrase_of(variant)
         margins = sorted({h.margin for t in commands + other for h in t.candidates if h.variant == variant and math.isfinite(h.margin)})
+        grid = {round(math.floor(m * 1000) / 1000, 3) for m in margins[:1]}
+        grid |= {round(math.floor(m * 1000) / 1000 + 0.001, 3) for m in margins}
         best = None
-        for candidate in [m - 1e-6 for m in margins[:1]] + [m + 1e-6 for m in margins]:
+        for candidate in sorted(grid):
             trial = {**dict.fromkeys(voice.VARIANTS, math.inf), variant: candidate}
             result = score(commands, heard(trial))
             misses = sum(n for q, n in result["confusion"][phrase].items() if q != phrase)
@@ -254,7 +266,7 @@ def tune(commands: list[Track], other: list[Track], false_cost: float) -> dict[s
             cost = misses + false_cost * false
             if best is None or cost < best[0]:
                 best = (cost, candidate)
-        thresholds[variant] = round(best[1], 2) if best is not None else 0.0
+        thresholds[variant] = best[1] if best is not None else 0.0
     return thresholds
 
 
@@ -319,14 +331,27 @@ def rescore(tracks: list[Track], fitted: dict) -> None:
             w * f for w, f in zip(fitted["weights"], features(h, fitted["expected_frames"])))) if h.features else h for h in t.candidates]
 
 
-def stricter(thresholds: dict[str, float], commands: list[Track], other: list[Track]) -> tuple[dict[str, float], float]:
-    """``thresholds`` raised by the least of :data:`STRICTER_BY` that meets the false-command target
-    on these (tuning) tracks, and that raise (the largest tried if none does)."""
-    for raise_by in STRICTER_BY:
-        raised = {phrase: round(value + raise_by, 2) for phrase, value in thresholds.items()}
-        if false_rate(other, heard(raised))["per_10_min"] <= FALSE_TARGET_PER_10_MIN:
-            break
-    return raised, raise_by
+def raised(thresholds: dict[str, float], by: float) -> dict[str, float]:
+    return {variant: round(value + by, 3) for variant, value in thresholds.items()}
+
+
+def cross_validated_curve(commands: list[Track], other: list[Track], false_cost: float) -> list[dict]:
+    """Commands heard and false ones, per raise of :data:`STRICTER_BY`, on tracks the thresholds were
+    not tuned on: the tuning tracks in two halves (every other track, so each half has every SNR and
+    noise), thresholds tuned at ``false_cost`` on one half, raised, and scored on the other, both
+    ways, pooled; ``cost`` is misses + ``false_cost`` x false commands."""
+    halves = [(commands[k::2], other[k::2]) for k in (0, 1)]
+    tuned = [tune(*half, false_cost) for half in halves]
+    said = sum(len(t.said) for t in commands)
+    minutes = sum(t.seconds for t in other) / 60.0
+    curve = []
+    for by in STRICTER_BY:
+        trials = [(halves[1 - k], heard(raised(tuned[k], by))) for k in (0, 1)]
+        right = sum(score(half[0], rule)["confusion"][p].get(p, 0) for half, rule in trials for p in voice.PHRASES)
+        false = sum(false_rate(half[1], rule)["false_commands"] for half, rule in trials)
+        curve.append({"raise": by, "recognised": round(right / said, 4), "false_per_10_min": round(10.0 * false / minutes, 3),
+                      "cost": said - right + false_cost * false})
+    return curve
 
 
 def stored_tracks(stored: dict, name: str, voices, speeds, seed: int) -> tuple[list[Track], list[Track]]:
@@ -394,14 +419,16 @@ def main() -> int:
     for commands, other in sets.values():
         rescore(commands + other, fitted)
     tuned = {cost: tune(*sets["tuning"], cost) for cost in FALSE_COSTS}
-    module_thresholds, stricter_by = stricter(tuned[MODULE_FALSE_COST], *sets["tuning"])
+    cross_validated = cross_validated_curve(*sets["tuning"], MODULE_FALSE_COST)
+    module_thresholds = raised(tuned[MODULE_FALSE_COST], MODULE_RAISE)
     kws_best = None if stored else min(
         KWS_THRESHOLDS, key=lambda th: (1 - score(sets["tuning"][0], kws_heard(th))["recognised"])
         + FALSE_COSTS[0] * false_rate(sets["tuning"][1], kws_heard(th))["per_10_min"] / 100)  # nothing to spot when rescoring
     module_fit = {"weights": list(voice.CONFIDENCE_WEIGHTS), "bias": voice.CONFIDENCE_BIAS, "expected_frames": voice.EXPECTED_FRAMES}
     report: dict = {"confidence": fitted, "module_confidence_up_to_date": fitted == module_fit,
                     "thresholds": {str(cost): t for cost, t in tuned.items()}, "module_thresholds": voice.THRESHOLDS,
-                    "module_false_cost": MODULE_FALSE_COST, "module_stricter_by": stricter_by,
+                    "module_false_cost": MODULE_FALSE_COST, "module_raise": MODULE_RAISE,
+                    "raises_cross_validated": cross_validated,
                     "module_thresholds_fitted": module_thresholds,
                     "module_thresholds_up_to_date": module_thresholds == voice.THRESHOLDS,
                     "voices": {"tuning": TUNING_VOICES, "held_out": HELD_OUT_VOICES},
@@ -442,7 +469,9 @@ def main() -> int:
     print("per phrase, held out, the module's operating point:", report["held_out"][module]["per_phrase"])
     print(markdown(f"held out, {module}", report["held_out"][module]))
     print("thresholds by false cost:", tuned)
-    print(f"the module's: cost {MODULE_FALSE_COST:g}'s raised by {stricter_by}:", module_thresholds,
+    print("raises cross-validated on the tuning tracks:", *(f"{c['raise']:g}: {100 * c['recognised']:.1f}% heard, "
+          f"{c['false_per_10_min']:.2f} false/10 min" for c in cross_validated), sep="\n  ")
+    print(f"the module's: cost {MODULE_FALSE_COST:g}'s raised by {MODULE_RAISE}:", module_thresholds,
           "(module's up to date)" if report["module_thresholds_up_to_date"] else "(module's differ)")
     print("confidence fitted:", fitted, "(module's up to date)" if report["module_confidence_up_to_date"] else "(module's differ)")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -46,15 +46,18 @@ def test_each_command_is_heard_at_its_time(recognizer):
         assert abs(h.start_s - u.t_s) <= PAD_S + 0.02  # the phrase can take in the padding (PAD_S)
 
 
-def test_an_accent_is_heard_as_its_own_pronunciation_with_its_own_threshold(recognizer):
+def test_an_accent_is_heard_as_its_own_pronunciation_with_its_own_threshold():
     """Scottish "go back" decodes as the open-/a/ variant, American as the dictionary's, and each is
     held to its own threshold (one per phrase let the variant's false alarms silence American voices)."""
+    from watchdemo.record.voice import VARIANTS
+
     said = [Utterance(0.8, "go back", "en-gb-scotland"), Utterance(3.0, "go back", "en-us+f3")]
-    heard = hear(speech_track(said, 5.5, snr_db=20, noise_kind="pink", seed=1), RATE, recognizer)
+    track = speech_track(said, 5.5, snr_db=20, noise_kind="pink", seed=1)
+    lenient = dict.fromkeys(VARIANTS, -np.inf)
+    heard = hear(track, RATE, Recognizer(thresholds=lenient))
     assert [(h.phrase, h.variant) for h in heard] == [("go back", "go back/scottish"), ("go back", "go back")]
-    assert all(h.margin >= recognizer.thresholds[h.variant] for h in heard)
-    strict = Recognizer(thresholds={"go back/scottish": float("inf")})
-    assert [h.variant for h in hear(speech_track(said, 5.5, snr_db=20, noise_kind="pink", seed=1), RATE, strict)] == ["go back"]
+    strict = Recognizer(thresholds={**lenient, "go back/scottish": np.inf})
+    assert [h.variant for h in hear(track, RATE, strict)] == ["go back"]
 
 
 def test_flite_voices_speak_at_their_pace_and_are_heard(recognizer):

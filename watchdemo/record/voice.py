@@ -150,12 +150,15 @@ CONFIDENCE_BIAS = {
 }
 #: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per pronunciation (:data:`VARIANTS`):
 #: experiments/voice_commands.py's operating point, tuned on its eight tuning voices where a false
-#: command costs 20 missed ones (76% heard, 6.6 false per 10 minutes), each raised by 0.25 so that
-#: the false ones there meet the target (73%, 0.9). Held out: 66% heard, 3.8 false per 10 minutes.
+#: command costs 20 missed ones (76% heard there, 0.9 false per 10 minutes; 12 false across halves
+#: of the tuning set, each half's thresholds scored on the other), each raised by 0.25 (73%, 0.9;
+#: 11 across halves). Held out: 66% heard, 3.8 false per 10 minutes. Stricter thresholds trade
+#: commands for false ones (+1.0: held out 56% at 1.9), and with +1.0 the intervention's virtual
+#: people placed 70%, not 95%, missing "stop" three times over (``MODULE_RAISE`` there).
 THRESHOLDS = {
-    "stop": 1.2, "follow me": 0.87, "open gripper": 1.77, "go back": 0.87,
-    "begin recording": 0.3, "finish recording": 0.42, "delete recording": 2.11,
-    "stop/british": 1.41, "go back/scottish": 2.4,
+    "stop": 1.196, "follow me": 0.874, "open gripper": 1.773, "go back": 0.874,
+    "begin recording": 0.301, "finish recording": 0.417, "delete recording": 2.107,
+    "stop/british": 1.414, "go back/scottish": 2.404,
 }
 
 _LOG_BASE = math.log(1.0001)
