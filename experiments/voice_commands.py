@@ -84,12 +84,13 @@ MODULE_FALSE_COST = 20.0
 #: Thresholds tuned on a set see its few false commands one by one and shut each out, so their false
 #: rate there says little of other speech: tuned at cost 20, 0.9 per 10 minutes on the tuning set,
 #: 12.3 across its halves (:func:`cross_validated_curve`, which every run reports). The raise trades
-#: commands heard for false ones along that curve; the issue's false target needs +1.75 there (47%
-#: heard), the least cost there at false cost 20 is +1.0 (63%, 1.9), and with +1.0 the intervention's
+#: commands heard for false ones along that curve; the issue's false target needs +1.75 there (48%
+#: heard), the least cost there at false cost 20 is +1.0 (64%, 1.9), and with +1.0 the intervention's
 #: people of seeds 100-119 placed 70% (61 of 86 commands acted on; six runs failed on a command
 #: unheard three times, four of them "stop"), where +0.25 placed 95% (82 of 86; results
 #: ``intervention_raise1.json`` and ``intervention_seeds100.json``, ``experiments/intervention.py
-#: --seed 100``). So +0.25, chosen on those people; the intervention's figures come from seeds 200 on.
+#: --seed 100``; both with utterances of 0.15 s at least, ``voice.MIN_UTTERANCE_S`` since). So +0.25,
+#: chosen on those people; the intervention's figures come from seeds 200 on.
 MODULE_RAISE = 0.25
 #: Raises of every threshold at once, in log odds, whose figures :func:`cross_validated_curve` reports.
 STRICTER_BY = tuple(0.25 * k for k in range(13))

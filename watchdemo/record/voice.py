@@ -28,13 +28,14 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
 Held out (eight other voices, six of espeak-ng's and two of flite's recorded speakers, at
 130/160/190 wpm, 504 commands and markers, 10.5 minutes of other speech and noise;
 ``nice -n 15 .venv/bin/python experiments/voice_commands.py``, ``experiments/results/voice_commands.json``):
-66% heard (91/63/45% at 20/10/5 dB SNR; white and pink noise 82/85%, babble 33%), three taken for
-another phrase, 3.8 false commands per 10 minutes, three of them "go back" (the tuning voices: 73%,
-0.9), 220 ms per utterance on two busy cores. With one threshold per phrase instead of one per
-pronunciation: 62% heard ("go back" 42%, now 69%), 1.9 false. The recogniser before RNNoise
+67% heard (91/63/48% at 20/10/5 dB SNR; white and pink noise 83/86%, babble 33%), two taken for
+another phrase, 3.8 false commands per 10 minutes, three of them "go back" (the tuning voices: 74%,
+0.9), 200 ms per utterance on two busy cores. With one threshold per phrase instead of one per
+pronunciation, and pieces of 0.15 s at least: 62% heard ("go back" 42%, now 69%; "stop" 51%, now
+57%), 1.9 false. The recogniser before RNNoise
 (spectral subtraction, no Scottish "back"), fitted the same way on the same benchmark: 48% heard,
 3.8 false per 10 minutes. The
-closed-set ceiling, every utterance's best phrase with nothing rejected, is 84% (98/83/71%), so no
+closed-set ceiling, every utterance's best phrase with nothing rejected, is 85% (98/83/74%), so no
 rejection reaches the targets (97%, 1 per 10 minutes) below 20 dB: pocketsphinx's acoustic model,
 trained on clean speech, loses words in noise and above all in other people's speech.
 """
@@ -100,8 +101,10 @@ FLOOR_FRAMES = 300
 RISE_DB = 3.0
 #: Speech pieces closer than this are one utterance (the closure in "stop", the gap in "begin recording").
 BRIDGE_S = 0.3
-#: Shorter pieces are clicks, not words.
-MIN_UTTERANCE_S = 0.15
+#: Shorter pieces are clicks, not words. Measured while developing, tuning voices: the vowel of a
+#: fast "stop" in white noise at 5-10 dB stands :data:`RISE_DB` above the floor for only 0.12-0.13 s,
+#: so at 0.15 s 9 of 72 "stop"s were never decoded (decoded, they scored 2.5-4, over the threshold).
+MIN_UTTERANCE_S = 0.1
 #: Longer pieces are sentences, not commands (the longest phrase, "finish recording" at 130 wpm in
 #: the slowest espeak-ng voice, lasts 1.4 s).
 MAX_UTTERANCE_S = 2.5
@@ -131,7 +134,7 @@ MIN_SPEECH_PROBABILITY = 0.5
 FEATURES = ("over_phones", "over_second", "length_deviation", "phrase_fraction", "seconds")
 #: Median length of each phrase in frames, right decodes of the tuning voices.
 EXPECTED_FRAMES = {
-    "stop": 42.0, "follow me": 61.0, "open gripper": 80.0, "go back": 56.0,
+    "stop": 41.5, "follow me": 61.0, "open gripper": 80.0, "go back": 56.0,
     "begin recording": 102.0, "finish recording": 99.0, "delete recording": 99.0,
 }
 #: Logistic regression of "this is the phrase said" on :data:`FEATURES`, fitted on the tuning voices
@@ -140,25 +143,26 @@ EXPECTED_FRAMES = {
 #: (tuning set, 126 commands, 9 minutes of other speech and noise, one threshold): margin over the
 #: phone loop alone kept 52% of commands at 5.5 false per 10 minutes; adding the other features 69%
 #: at 2.2. A score over pocketsphinx's general English model added nothing and cost 330 ms per
-#: utterance, so it is gone. Held out, the benchmark's: 69% at 6.7 false per 10 minutes at the
-#: thresholds of false cost 20, where the phone-loop margin alone, tuned the same way, hears 64% at 8.6.
-CONFIDENCE_WEIGHTS = (0.157, 0.092, -1.403, -0.555, -1.073)
+#: utterance, so it is gone. Held out, the benchmark's: 70% at 7.6 false per 10 minutes at the
+#: thresholds of false cost 20, where the phone-loop margin alone, tuned the same way, hears 65% at 8.6.
+CONFIDENCE_WEIGHTS = (0.157, 0.095, -1.405, -0.55, -1.031)
 CONFIDENCE_BIAS = {
-    "stop": 2.733, "follow me": 3.008, "open gripper": 2.192, "go back": 2.612,
-    "begin recording": 2.839, "finish recording": 2.74, "delete recording": 2.14,
-    "stop/british": 2.899, "go back/scottish": 2.513,
+    "stop": 2.644, "follow me": 2.905, "open gripper": 2.1, "go back": 2.484,
+    "begin recording": 2.739, "finish recording": 2.641, "delete recording": 2.029,
+    "stop/british": 2.854, "go back/scottish": 2.368,
 }
 #: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per pronunciation (:data:`VARIANTS`):
 #: experiments/voice_commands.py's operating point, tuned on its eight tuning voices where a false
-#: command costs 20 missed ones (76% heard there, 0.9 false per 10 minutes; 12 false across halves
-#: of the tuning set, each half's thresholds scored on the other), each raised by 0.25 (73%, 0.9;
-#: 11 across halves). Held out: 66% heard, 3.8 false per 10 minutes. Stricter thresholds trade
-#: commands for false ones (+1.0: held out 56% at 1.9), and with +1.0 the intervention's virtual
-#: people placed 70%, not 95%, missing "stop" three times over (``MODULE_RAISE`` there).
+#: command costs 20 missed ones (77% heard there, 0.9 false per 10 minutes; 12 false across halves
+#: of the tuning set, each half's thresholds scored on the other), each raised by 0.25 (74%, 0.9;
+#: 11 across halves). Held out: 67% heard, 3.8 false per 10 minutes. Stricter thresholds trade
+#: commands for false ones (+1.0: 64% heard across the halves at 1.9), and with +1.0 the
+#: intervention's virtual people placed 70%, not 95%, missing "stop" three times over
+#: (``MODULE_RAISE`` there).
 THRESHOLDS = {
-    "stop": 1.196, "follow me": 0.874, "open gripper": 1.773, "go back": 0.874,
-    "begin recording": 0.301, "finish recording": 0.417, "delete recording": 2.107,
-    "stop/british": 1.414, "go back/scottish": 2.404,
+    "stop": 1.184, "follow me": 0.834, "open gripper": 1.841, "go back": 0.824,
+    "begin recording": 0.325, "finish recording": 0.368, "delete recording": 2.089,
+    "stop/british": 1.425, "go back/scottish": 2.343,
 }
 
 _LOG_BASE = math.log(1.0001)
