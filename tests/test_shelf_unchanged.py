@@ -1,4 +1,4 @@
-"""The shelf env behaves bit for bit as before its arm moved into the shared ``ur5_gripper.xml``.
+"""The shelf env behaves as before its arm moved into the shared ``ur5_gripper.xml``, to 1e-9.
 
 ``tests/data/shelf_rollout_before_arm_include.npz`` holds the full physics state (``qpos``,
 ``qvel``, ``ctrl``) after every step of two fixed-seed rollouts, recorded from the shelf model as
@@ -46,5 +46,7 @@ def shelf_rollout_states() -> dict[str, np.ndarray]:
 def test_shelf_rollouts_match_those_recorded_before_the_arm_was_shared():
     recorded = np.load(RECORDED)
     now = shelf_rollout_states()
+    # Bit for bit on a quiet machine; once, in CI on a busy shared one, the expert's states differed
+    # by 3e-11 (the order of a sum in linear algebra). Any change to the model moves them by far more.
     for name in ("expert", "random"):
-        np.testing.assert_array_equal(now[name], recorded[name], err_msg=name)
+        np.testing.assert_allclose(now[name], recorded[name], rtol=0, atol=1e-9, err_msg=name)
