@@ -359,7 +359,7 @@ def stored_tracks(stored: dict, name: str, voices, speeds, seed: int) -> tuple[l
     """A set's tracks as a full run decoded them: what was said laid out again (deterministic), the
     candidates (thresholds off) and their features read back from that run's results."""
     def rebuilt(candidates):
-        return [voice.Heard(voice.phrase_of(v), a, b, m, v, tuple(f)) for v, a, b, m, f in candidates]
+        return [voice.Heard(v, a, b, m, tuple(f)) for v, a, b, m, f in candidates]
 
     commands, sentences = make_tracks(voices, speeds, seed, True), make_tracks(voices, speeds, seed + 500, False)
     candidates = stored[name]["candidates"]

@@ -13,7 +13,8 @@ speech (``watchdemo.sim.speech``) and measured as a whole by ``experiments/voice
 3. Take the noise out (:func:`~watchdemo.record.microphone.denoise`: RNNoise), except where
    RNNoise took the words out with it: in babble, other people's speech, it mutes the speaker too
    (10-30 dB of a command at 10-40 dB SNR), so an utterance that lost more than
-   :data:`MAX_SUPPRESSION_DB` where RNNoise heard speech is decoded as it came. The cutting of step 2 sees the audio as it came.
+   :data:`MAX_SUPPRESSION_DB` where RNNoise heard speech is decoded as it came. The cutting of
+   step 2 sees the audio as it came.
 4. Decode each utterance, with :data:`PAD_S` either side, three times: against a grammar of the
    phrases (which phrase fits best, and where), against the same grammar without that phrase (the
    best rival), and against any sequence of phones (what else it could have been).
@@ -32,12 +33,11 @@ Held out (eight other voices, six of espeak-ng's and two of flite's recorded spe
 another phrase, 3.8 false commands per 10 minutes, three of them "go back" (the tuning voices: 74%,
 0.9), 200 ms per utterance on two busy cores. With one threshold per phrase instead of one per
 pronunciation, and pieces of 0.15 s at least: 62% heard ("go back" 42%, now 69%; "stop" 51%, now
-57%), 1.9 false. The recogniser before RNNoise
-(spectral subtraction, no Scottish "back"), fitted the same way on the same benchmark: 48% heard,
-3.8 false per 10 minutes. The
-closed-set ceiling, every utterance's best phrase with nothing rejected, is 85% (98/83/74%), so no
-rejection reaches the targets (97%, 1 per 10 minutes) below 20 dB: pocketsphinx's acoustic model,
-trained on clean speech, loses words in noise and above all in other people's speech.
+57%), 1.9 false. The recogniser before RNNoise (spectral subtraction, no Scottish "back"), fitted
+the same way on the same benchmark: 48% heard, 3.8 false per 10 minutes. The closed-set ceiling,
+every utterance's best phrase with nothing rejected, is 85% (98/83/74%), so no rejection reaches
+the targets (97%, 1 per 10 minutes) below 20 dB: pocketsphinx's acoustic model, trained on clean
+speech, loses words in noise and above all in other people's speech.
 """
 
 from __future__ import annotations
@@ -153,9 +153,9 @@ CONFIDENCE_BIAS = {
 }
 #: Minimum confidence (log odds, :data:`CONFIDENCE_WEIGHTS`) per pronunciation (:data:`VARIANTS`):
 #: experiments/voice_commands.py's operating point, tuned on its eight tuning voices where a false
-#: command costs 20 missed ones (77% heard there, 0.9 false per 10 minutes; 12 false across halves
-#: of the tuning set, each half's thresholds scored on the other), each raised by 0.25 (74%, 0.9;
-#: 11 across halves). Held out: 67% heard, 3.8 false per 10 minutes. Stricter thresholds trade
+#: command costs 20 missed ones (77% heard there, 0.9 false per 10 minutes; 12.3 per 10 minutes
+#: across halves of the tuning set, each half's thresholds scored on the other), each raised by
+#: 0.25 (74%, 0.9; 11.3 across halves). Held out: 67% heard, 3.8 false per 10 minutes. Stricter thresholds trade
 #: commands for false ones (+1.0: 64% heard across the halves at 1.9), and with +1.0 the
 #: intervention's virtual people placed 70%, not 95%, missing "stop" three times over
 #: (``MODULE_RAISE`` there).
@@ -174,20 +174,24 @@ class Heard:
     """A phrase the recogniser heard.
 
     Attributes:
-        phrase: one of :data:`PHRASES`.
+        variant: how it was said, one of :data:`VARIANTS` (the phrase itself, or an extra
+            pronunciation); :attr:`phrase` is the phrase it says.
         start_s, end_s: where it was said, seconds from the start of the audio given.
         margin: its confidence, the log odds that it is the phrase said (at least its threshold;
             :data:`CONFIDENCE_WEIGHTS`).
-        variant: how it was said, one of :data:`VARIANTS` (the phrase itself, or an extra pronunciation).
         features: what the confidence weighed, in the order of :data:`FEATURES`.
     """
 
-    phrase: str
+    variant: str
     start_s: float
     end_s: float
     margin: float
-    variant: str
     features: tuple[float, ...] = ()
+
+    @property
+    def phrase(self) -> str:
+        """One of :data:`PHRASES`."""
+        return phrase_of(self.variant)
 
 
 def utterances(samples_16k: np.ndarray) -> list[tuple[float, float]]:
@@ -226,7 +230,6 @@ class Recognizer:
             hmm=os.path.join(model, "en-us", "en-us"), dict=os.path.join(model, "en-us", "cmudict-en-us.dict"),
             loglevel="FATAL", bestpath=False, **GRAMMAR_BEAMS,
         )
-        self._tokens: dict[str, str] = {}  # grammar word -> phrase
         self._variants: dict[str, str] = {}  # grammar word -> pronunciation variant
         for phrase in phrases:
             words = [self._grammar.lookup_word(word) for word in phrase.split()]
@@ -236,17 +239,16 @@ class Recognizer:
             for number, (variant, sound) in enumerate({phrase: " ".join(words), **extra}.items()):
                 token = f"cmd_{phrase.replace(' ', '_')}_{number}"
                 self._grammar.add_word(token, sound, True)
-                self._tokens[token] = phrase
                 self._variants[token] = variant
 
         def grammar(tokens: Iterable[str]) -> str:
             return f"#JSGF V1.0;\ngrammar commands;\npublic <command> = {' | '.join(tokens)};\n"
 
-        self._grammar.add_jsgf_string("commands", grammar(self._tokens))
+        self._grammar.add_jsgf_string("commands", grammar(self._variants))
         # Each phrase's rivals: the grammar without it, for the score of the best other phrase.
-        self._phrases = list(dict.fromkeys(self._tokens.values()))
+        self._phrases = list(dict.fromkeys(map(phrase_of, self._variants.values())))
         for number, phrase in enumerate(self._phrases):
-            rivals = [t for t, p in self._tokens.items() if p != phrase]
+            rivals = [t for t, v in self._variants.items() if phrase_of(v) != phrase]
             if rivals:
                 self._grammar.add_jsgf_string(f"rivals_{number}", grammar(rivals))
         self._grammar.add_allphone_file("phones", os.path.join(model, "en-us", "en-us-phone.lm.bin"))
@@ -285,10 +287,11 @@ class Recognizer:
         if grammar is None:
             return None
         score, frames, segments = grammar
-        words = [s for s in segments if s.word in self._tokens]
+        words = [s for s in segments if s.word in self._variants]
         if not words:
             return None
-        phrase, variant = self._tokens[words[0].word], self._variants[words[0].word]
+        variant = self._variants[words[0].word]
+        phrase = phrase_of(variant)
         frames = max(frames, 1)
         # A rival without a full path (nothing else fits) is as far behind as the cap.
         over = []
@@ -306,7 +309,7 @@ class Recognizer:
             phrase_frames / frames, frames * FRAME_S,
         )
         confidence = CONFIDENCE_BIAS.get(variant, 0.0) + sum(w * f for w, f in zip(CONFIDENCE_WEIGHTS, features))
-        return Heard(phrase, first.start_frame * FRAME_S, (last.end_frame + 1) * FRAME_S, confidence, variant, features)
+        return Heard(variant, first.start_frame * FRAME_S, (last.end_frame + 1) * FRAME_S, confidence, features)
 
 
 def hear(samples: np.ndarray, rate_hz: int, recognizer: Recognizer | None = None) -> list[Heard]:
