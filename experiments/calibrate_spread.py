@@ -1,7 +1,7 @@
 """Fit the shipped model's spread on validation subjects, so that its uncertainty means something.
 
     .venv/bin/python experiments/calibrate_spread.py [--fit-subjects 150] [--calibration-subjects 50]
-        [--subjects 12] [--model PATH] [--write]
+        [--subjects 36] [--eval-draw 5] [--model PATH] [--write]
 
 The MC-dropout spread of the wrist is too narrow (its 90% region holds the truth a third of the
 time) and follows the error only loosely (Pearson 0.24 on held-out subjects). Two fixes, compared
@@ -17,16 +17,25 @@ side by side with the raw spread (:mod:`watchdemo.pose.spread`):
 Both factors ``k`` are fitted on the next ``--calibration-subjects`` validation subjects, which
 ``g`` never saw (so the conformal coverage holds); ``g``'s correlation with the error there is its
 measured *ceiling* before any eval subject is looked at. Validation subjects are in no training set
-nor any other figure. Everything is reported on held-out ``eval`` subjects, draw 4.
+nor any other figure. Everything is reported on held-out ``eval`` subjects, draw 5 (``--eval-draw``).
 
-Measured (150 + 50 validation subjects): ``g`` follows the error with Pearson 0.40 on the
-calibration subjects (0.42 for the shipped model, trained and calibrated on all three motion
-styles); a gradient-boosted tree model (0.40) and a 32-unit MLP (0.41) on the same inputs do no
-better (ad-hoc checks with scikit-learn, not a dependency), nor do moving averages of the spread or
-the estimated wrist speed (+0.01), nor the seconds since the recording began (-0.00); the LSTM's own
-128 numbers of state beside them add 0.03 (0.46 on the eval subjects, against 0.44), too little for
-a model file that would carry them. So about 0.4 is what these inputs tell about the error. Much of
-the rest is per subject: each subject's mean error alone correlates 0.38 with it.
+What ``g`` is given, and why (correlation with the error on the calibration subjects, shipped
+three-style model, 150 + 50 validation subjects; ad-hoc scripts over the inputs this script
+computes):
+
+- the estimate, its raw spread and what the watch measures now: 0.455. A gradient-boosted tree
+  model and a 32-unit MLP on these inputs did no better on an earlier model (0.40 against 0.40 and
+  0.41); neither did moving averages of the spread, the estimated wrist speed, nor the seconds
+  since the recording began;
+- with the motion check (:mod:`watchdemo.pose.motion_check`: does the estimated wrist move as the
+  watch says it moves?): 0.493;
+- with the LSTM's 128 numbers of state instead: 0.496; their moving averages overfit (0.478);
+- with both: **0.517**, which is what ships. Forearm directions against the watch's axes added
+  nothing (0.516). Eval draw 4, the earlier report's draw, was looked at while these were chosen,
+  so the figures are now reported on draw 5.
+
+Much of what remains is per subject: each subject's mean error alone correlates 0.38 with the error,
+and a subject's habits (how their elbow swings, how the watch sits) are not in one watch's signals.
 
 ``--write`` stores the adaptive model in the model file (metadata ``spread_model``, plain numbers),
 which inference applies to every spread, offline and streaming; ``watchdemo pose eval --json``
@@ -47,7 +56,13 @@ from watchdemo.pose.dataset import PoseDataset
 from watchdemo.pose.evaluation import evaluate, wrist_z2
 from watchdemo.pose.inference import PosePredictor
 from watchdemo.pose.models import PoseModel
-from watchdemo.pose.spread import SpreadModel, conformal_scale, difficulty_features, fit_difficulty
+from watchdemo.pose.spread import (
+    SpreadModel,
+    conformal_scale,
+    difficulty_feature_names,
+    difficulty_features,
+    fit_difficulty,
+)
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,10 +75,12 @@ SPREAD_KEYS = ("spread_scale", "spread_model")
 def difficulty_data(predictor: PosePredictor, data: PoseDataset, mc_samples: int) -> tuple[np.ndarray, np.ndarray]:
     """Difficulty features and wrist errors (metres) of the scored rows of ``data``, under the raw spread."""
     rows = np.flatnonzero(data.scored)
-    result = predictor.predict_rows(
-        data.features, data.sequence_start, data.upper_len, data.lower_len, mc_samples=mc_samples, rows=rows
+    lengths = (data.upper_len, data.lower_len)
+    result = predictor.predict_rows(data.features, data.sequence_start, *lengths, mc_samples=mc_samples, rows=rows)
+    motion, trunk = predictor.difficulty_context(data.features, data.sequence_start, *lengths, rows)
+    features = difficulty_features(
+        data.features[rows], data.upper_len[rows], data.lower_len[rows], result, motion, trunk.numpy()
     )
-    features = difficulty_features(data.features[rows], data.upper_len[rows], data.lower_len[rows], result)
     return features, np.linalg.norm(result.wrist_mean - data.positions()[1][rows], axis=1)
 
 
@@ -75,9 +92,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--fit-subjects", type=int, default=150, help="validation subjects g is fitted on")
     parser.add_argument("--calibration-subjects", type=int, default=50, help="next validation subjects, for k")
-    parser.add_argument("--subjects", type=int, default=12, help="held-out eval subjects reported on")
+    parser.add_argument("--subjects", type=int, default=36, help="held-out eval subjects reported on")
     parser.add_argument("--model", type=Path, default=DEFAULT)
     parser.add_argument("--mc-samples", type=int, default=30)
+    parser.add_argument("--eval-draw", type=int, default=5,
+                        help="eval draw reported on (draw 4 was looked at while the difficulty inputs were chosen)")
     parser.add_argument("--styles", nargs="+", default=["reaching"],
                         help="motion styles of the validation and eval subjects: those the model was trained on")
     parser.add_argument("--write", action="store_true", help="store the adaptive spread in the model file")
@@ -93,20 +112,23 @@ def main() -> None:
     fit_seeds, calibration_seeds = seeds[: args.fit_subjects], seeds[args.fit_subjects :]
     val = synthetic_dataset(seeds, spec, progress=False)
     fit_set, calibration_set = val.select_subjects(fit_seeds), val.select_subjects(calibration_seeds)
-    difficulty = fit_difficulty(*difficulty_data(raw, fit_set, args.mc_samples))
+    names = difficulty_feature_names(model.config.trunk_width)
+    difficulty = fit_difficulty(*difficulty_data(raw, fit_set, args.mc_samples), names)
     features, error = difficulty_data(raw, calibration_set, args.mc_samples)
     ceiling = float(np.corrcoef(difficulty.expected_error(features), error)[0, 1])
     unit = PosePredictor(model, {**metadata, "spread_model": SpreadModel(1.0, difficulty).to_metadata()})
     scalar = SpreadModel(conformal_scale(wrist_z2(raw, calibration_set, args.mc_samples)))
     adaptive = SpreadModel(conformal_scale(wrist_z2(unit, calibration_set, args.mc_samples)), difficulty)
-    test = synthetic_dataset(subject_seeds("eval", args.subjects, seed=4), spec, progress=False)
+    test_seeds = subject_seeds("eval", args.subjects, seed=args.eval_draw)
+    test = synthetic_dataset(test_seeds, spec, progress=False)
     result = {
         "command": f"experiments/calibrate_spread.py --fit-subjects {args.fit_subjects} --calibration-subjects "
-        f"{args.calibration_subjects} --subjects {args.subjects} --styles {' '.join(args.styles)}"
+        f"{args.calibration_subjects} --subjects {args.subjects} --eval-draw {args.eval_draw} "
+        f"--styles {' '.join(args.styles)}"
         + (" --write" if args.write else ""),
         "difficulty_fitted_on": "val subjects " + seed_range(fit_seeds),
         "scale_fitted_on": "val subjects " + seed_range(calibration_seeds),
-        "held_out": f"eval subjects, draw 4 ({seed_range(subject_seeds('eval', args.subjects, seed=4))})",
+        "held_out": f"eval subjects, draw {args.eval_draw} ({seed_range(test_seeds)})",
         "mc_samples": args.mc_samples,
         "difficulty_error_correlation_on_calibration_subjects": ceiling,
         "spread_scale": scalar.scale,

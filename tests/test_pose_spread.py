@@ -9,10 +9,10 @@ import torch
 
 from watchdemo.pose.calibration import calibrate
 from watchdemo.pose.spread import (
-    DIFFICULTY_FEATURES,
     Difficulty,
     SpreadModel,
     conformal_scale,
+    difficulty_feature_names,
     difficulty_features,
     fit_difficulty,
 )
@@ -26,7 +26,7 @@ def test_fit_difficulty_recovers_a_log_linear_mean_error():
     features = rng.normal([1.0, -2.0, 0.0], [0.5, 2.0, 1.0], (40_000, 3))
     expected = np.exp(-3.0 + features @ [0.4, -0.1, 0.0])
     error = expected * rng.gamma(4.0, 0.25, len(features))  # mean 1 about the expected error
-    fitted = fit_difficulty(features, error)
+    fitted = fit_difficulty(features, error, ("a", "b", "c"))
     np.testing.assert_allclose(fitted.weights / fitted.std, [0.4, -0.1, 0.0], atol=0.01)
     np.testing.assert_allclose(fitted.expected_error(features), expected, rtol=0.05)
 
@@ -39,18 +39,21 @@ def test_conformal_scale_makes_the_90_percent_region_hold_90_percent():
 
 def test_spread_model_survives_plain_json_and_old_files_keep_their_scalar():
     rng = np.random.default_rng(2)
-    n = len(DIFFICULTY_FEATURES)
-    model = SpreadModel(2.0, Difficulty(rng.normal(size=n), rng.uniform(0.5, 2, n), rng.normal(0, 0.1, n), -3.0))
-    again = SpreadModel.from_metadata({"spread_model": json.loads(json.dumps(model.to_metadata()))})
+    names = difficulty_feature_names(16)
+    n = len(names)
+    model = SpreadModel(2.0, Difficulty(rng.normal(size=n), rng.uniform(0.5, 2, n), rng.normal(0, 0.1, n), -3.0, names))
+    again = SpreadModel.from_metadata({"spread_model": json.loads(json.dumps(model.to_metadata()))}, 16)
     features = rng.normal(size=(5, n))
     np.testing.assert_allclose(again.difficulty.expected_error(features), model.difficulty.expected_error(features))
     assert again.scale == 2.0
-    assert SpreadModel.from_metadata({"spread_scale": 2.5}) == SpreadModel(2.5)
-    assert SpreadModel.from_metadata({}) == SpreadModel(1.0)
+    assert SpreadModel.from_metadata({"spread_scale": 2.5}, 16) == SpreadModel(2.5)
+    assert SpreadModel.from_metadata({}, 16) == SpreadModel(1.0)
     renamed = model.to_metadata()
     renamed["difficulty"]["features"] = ["other"] * n
-    with pytest.raises(ValueError, match="difficulty features"):
-        SpreadModel.from_metadata({"spread_model": renamed})
+    with pytest.raises(ValueError, match="difficulty features.*calibrate_spread"):
+        SpreadModel.from_metadata({"spread_model": renamed}, 16)
+    with pytest.raises(ValueError, match="difficulty features"):  # fitted for a network of another width
+        SpreadModel.from_metadata({"spread_model": model.to_metadata()}, 32)
 
 
 def test_shipped_spread_is_adaptive_and_set_to_scale_times_g(predictor):
@@ -63,8 +66,9 @@ def test_shipped_spread_is_adaptive_and_set_to_scale_times_g(predictor):
     inputs = predictor.features(session.fields, *lengths, calibration)
     raw = _unwidened(result)
     n = len(inputs)
+    motion, trunk = predictor.difficulty_context(inputs, np.zeros(n, dtype=int), *lengths, np.arange(n))
     expected = spread.scale * spread.difficulty.expected_error(
-        difficulty_features(inputs, np.full(n, lengths[0]), np.full(n, lengths[1]), raw)
+        difficulty_features(inputs, np.full(n, lengths[0]), np.full(n, lengths[1]), raw, motion, trunk.numpy())
     )
     np.testing.assert_allclose(result.wrist_spread, expected, rtol=1e-4)
     assert np.ptp(result.spread_factor) > 0.5  # the factor changes from estimate to estimate

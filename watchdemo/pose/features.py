@@ -32,6 +32,15 @@ ARM_FEATURES: tuple[str, ...] = ("upper_arm_m", "lower_arm_m")
 _IMU_BLOCK = slice(IMU_INDEX["gyro_x"], IMU_INDEX["lacc_z"] + 1)  # gyro, lvel, lacc: contiguous
 
 
+def feature_block(prefix: str) -> slice:
+    """Columns of one quantity in :data:`WATCH_FEATURES`: ``"gyro"``, ``"lvel"``, ``"lacc"``,
+    ``"grav"`` (3 each) or ``"rot6d"`` (6)."""
+    columns = [i for i, name in enumerate(WATCH_FEATURES) if name.startswith(prefix + "_")]
+    if not columns:
+        raise ValueError(f"no feature block {prefix!r}")
+    return slice(columns[0], columns[-1] + 1)
+
+
 def feature_names(with_arm_lengths: bool) -> tuple[str, ...]:
     """Names of the feature columns a model with or without arm-length inputs sees."""
     return WATCH_FEATURES + (ARM_FEATURES if with_arm_lengths else ())

@@ -27,6 +27,7 @@ from watchdemo.core.errors import UserError, one_line
 from watchdemo.pose.calibration import Calibration, calibrate, calibration_from_fields
 from watchdemo.pose.features import WATCH_FEATURES, session_features, window_indices
 from watchdemo.pose.models import PoseModel
+from watchdemo.pose.motion_check import MotionState, motion_features, recording_motion_features
 from watchdemo.pose.spread import SpreadModel
 from watchdemo.pose.targets import decode_positions
 from watchdemo.record.protocol import IMU_INDEX
@@ -95,7 +96,7 @@ class PosePredictor:
         self.metadata = dict(metadata or {})
         #: How the MC samples are widened, fitted on validation subjects so that the 90% region holds
         #: the truth 90% of the time (``experiments/calibrate_spread.py``); none if never fitted.
-        self.spread = SpreadModel.from_metadata(self.metadata)
+        self.spread = SpreadModel.from_metadata(self.metadata, model.config.trunk_width)
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> PosePredictor:
@@ -166,19 +167,46 @@ class PosePredictor:
         upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
         lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
         features = np.ascontiguousarray(features[:, : self.model.config.n_features], dtype=np.float32)
-        trunk = self._trunk_features(torch.from_numpy(features), sequence_start, rows)
+        motion = None
+        if self.spread.needs_context and mc_samples > 1:
+            motion, trunk = self.difficulty_context(features, sequence_start, upper, lower, rows)
+        else:
+            trunk = self._trunk_features(torch.from_numpy(features), sequence_start, rows)
         masks = self.model.dropout_masks(mc_samples) if mc_samples > 0 else None
         parts = []
         chunk = max(_HEAD_BATCH // max(mc_samples, 1), 1)
         for first in range(0, len(rows), chunk):
-            ends = rows[first : first + chunk]
-            values = self.model.sample_head(trunk[first : first + chunk], mc_samples, masks)
+            ends, here = rows[first : first + chunk], slice(first, first + chunk)
+            values = self.model.sample_head(trunk[here], mc_samples, masks)
+            context = None if motion is None else (motion[here], trunk[here].numpy())
             parts.append(
                 _summarise(
-                    self.model.config.target, values, upper[ends], lower[ends], features[ends], self.spread, return_samples
+                    self.model.config.target, values, upper[ends], lower[ends], features[ends], self.spread,
+                    return_samples, context,
                 )
             )
         return _concatenate(parts)
+
+    def difficulty_context(
+        self, features: np.ndarray, sequence_start: np.ndarray, upper_arm_m, lower_arm_m, rows: np.ndarray
+    ) -> tuple[np.ndarray, torch.Tensor]:
+        """What an adaptive spread takes beside the estimate, at ``rows`` of feature rows (arguments
+        as for :meth:`predict_rows`): the motion check (:mod:`watchdemo.pose.motion_check`, run over
+        each whole recording, of the wrist estimated with dropout off, which is the same offline and
+        streaming) and the trunk output ``(len(rows), W)``."""
+        features = np.ascontiguousarray(features[:, : self.model.config.n_features], dtype=np.float32)
+        upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
+        lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
+        trunk = self._trunk_features(torch.from_numpy(features), sequence_start, np.arange(len(features)))
+        motion = recording_motion_features(self.deterministic_wrist(trunk, upper, lower), features, sequence_start)
+        rows = np.asarray(rows)
+        return motion[rows], trunk[torch.from_numpy(rows)]
+
+    def deterministic_wrist(self, trunk: torch.Tensor, upper_len, lower_len) -> np.ndarray:
+        """Wrist positions ``(B, 3)`` of one pass with dropout off, from trunk outputs ``(B, W)``."""
+        values = self.model.sample_head(trunk, 0).numpy()
+        upper, lower = np.asarray(upper_len)[None], np.asarray(lower_len)[None]
+        return decode_positions(self.model.config.target, values, upper, lower)[1][0]
 
     @torch.no_grad()
     def _trunk_features(self, features: torch.Tensor, sequence_start: np.ndarray, rows: np.ndarray) -> torch.Tensor:
@@ -235,6 +263,7 @@ class StreamingPredictor:
         self.calibration = calibration
         self._rows: collections.deque[np.ndarray] = collections.deque(maxlen=predictor.window)
         self._state: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._motion: MotionState | None = None
         self._lengths = (np.array([self.upper_arm_m]), np.array([self.lower_arm_m]))
 
     @torch.no_grad()
@@ -258,7 +287,14 @@ class StreamingPredictor:
             trunk = model.trunk(torch.from_numpy(np.stack(self._rows))[None])
         values = model.sample_head(trunk, self.mc_samples)
         upper, lower = self._lengths
-        return _summarise(model.config.target, values, upper, lower, row[None], self.predictor.spread, return_samples)
+        context = None
+        if self.predictor.spread.needs_context and self.mc_samples > 1:
+            wrist = self.predictor.deterministic_wrist(trunk, upper, lower)
+            motion, self._motion = motion_features(wrist, row[None], self._motion)
+            context = (motion, trunk.numpy())
+        return _summarise(
+            model.config.target, values, upper, lower, row[None], self.predictor.spread, return_samples, context
+        )
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")
@@ -317,19 +353,30 @@ def _masked_var(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def _summarise(
-    target: str, values: torch.Tensor, upper_len, lower_len, inputs: np.ndarray, spread: SpreadModel, return_samples: bool
+    target: str,
+    values: torch.Tensor,
+    upper_len,
+    lower_len,
+    inputs: np.ndarray,
+    spread: SpreadModel,
+    return_samples: bool,
+    context: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PoseResult:
     """Positions, spread and multimodality of target samples ``(S, B, size)`` at feature rows ``inputs``.
 
     The samples are widened about their mean by ``spread``'s per-estimate factor (the calibrated
-    spread), so the returned samples and standard deviations agree; multimodality is judged on the
-    draws themselves.
+    spread; ``context`` is the motion check and the trunk output it may need), so the returned
+    samples and standard deviations agree; multimodality is judged on the draws themselves. A
+    single draw has no spread to widen.
     """
     elbow, wrist = decode_positions(target, values.numpy(), upper_len[None], lower_len[None])
     elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
     wrist_mean, elbow_mean = wrist.mean(axis=1), elbow.mean(axis=1)
     raw = PoseResult(wrist_mean, elbow_mean, wrist.std(axis=1), elbow.std(axis=1), multimodal(wrist))
-    factor = spread.factor(inputs, upper_len, lower_len, raw)
+    if len(values) > 1:
+        factor = spread.factor(inputs, upper_len, lower_len, raw, *(context or (None, None)))
+    else:
+        factor = np.ones(len(wrist_mean))
     widen = lambda draws, mean: (mean[:, None] + factor[:, None, None] * (draws - mean[:, None])).astype(np.float32)  # noqa: E731
     return dataclasses.replace(
         raw,

@@ -71,6 +71,11 @@ class PoseModelConfig:
     def n_features(self) -> int:
         return 22 if self.with_arm_lengths else 20
 
+    @property
+    def trunk_width(self) -> int:
+        """Numbers per estimate the trunk gives the head: the LSTM's hidden size, or the features."""
+        return self.lstm_hidden if self.arch == "lstm" else self.n_features
+
     @classmethod
     def paper_ff(cls, target: str = "sixd") -> PoseModelConfig:
         """The seed paper's feed-forward baseline: five SELU layers of 128 on one datagram."""

@@ -34,14 +34,14 @@ from watchdemo.core.errors import UserError
 from watchdemo.core.rotations import matrix_to_quat, quat_to_matrix, sixd_to_matrix
 from watchdemo.core.wearmocap_frame import M, S, from_their_sixd, to_their_sixd
 from watchdemo.pose.calibration import Calibration
-from watchdemo.pose.features import WATCH_FEATURES, session_features, window_indices
+from watchdemo.pose.features import WATCH_FEATURES, feature_block, session_features, window_indices
 from watchdemo.pose.inference import OFFLINE_MC_SAMPLES, PoseResult, multimodal
 
 #: The name ``--model`` takes for this model.
 NAME = "wearmocap-2023-12"
 #: Its window: 6 consecutive datagrams.
 WINDOW = 6
-_SIXD = slice(WATCH_FEATURES.index("rot6d_1"), WATCH_FEATURES.index("rot6d_6") + 1)
+_SIXD = feature_block("rot6d")
 _ROWS_PER_BATCH = 4096
 
 
