@@ -81,8 +81,12 @@ def test_streaming_uses_the_same_spread_as_offline(predictor):
     offline = predictor.predict_session(session.fields, *lengths, mc_samples=60, calibration=calibration)
     stream = predictor.stream(*lengths, mc_samples=60, calibration=calibration)
     online = np.concatenate([stream.push(row).wrist_spread for row in session.fields])
-    # Fresh dropout masks per streamed datagram: equal in the mean, not row by row.
-    assert online.mean() == pytest.approx(offline.wrist_spread.mean(), rel=0.15)
+    # Fresh dropout masks per streamed datagram, yet the spread is set by the estimated error, whose
+    # inputs (the motion check carried from datagram to datagram among them) streaming computes as
+    # one pass does: row by row within a few percent (a motion check restarted at every datagram
+    # would halve it).
+    ratio = online / offline.wrist_spread
+    assert 0.9 < np.percentile(ratio, 5) and np.percentile(ratio, 95) < 1.1
 
 
 def _unwidened(result):

@@ -27,6 +27,7 @@ The calibration also tells which wrist the watch is on (:func:`worn_wrist`), whi
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -116,7 +117,12 @@ class Calibration:
 
         ``rot_z(-heading) @ R_enu_device``: the ENU orientation turned so the facing direction is x.
         """
-        return rot_z(-self.heading_rad) @ quat_to_matrix(rotvec_quat)
+        return self._facing @ quat_to_matrix(rotvec_quat)
+
+    @functools.cached_property
+    def _facing(self) -> np.ndarray:
+        """``rot_z(-heading)``, made once: streaming turns every datagram by it."""
+        return rot_z(-self.heading_rad)
 
     def relative_pressure(self, pressure_hpa: np.ndarray) -> np.ndarray:
         """Pressure relative to the reference height, hPa (negative above it)."""

@@ -178,12 +178,10 @@ class PosePredictor:
         for first in range(0, len(rows), chunk):
             ends, here = rows[first : first + chunk], slice(first, first + chunk)
             values = self.model.sample_head(trunk[here], mc_samples, masks)
+            elbow, wrist = _positions(self.model.config.target, values, upper[ends], lower[ends])
             context = None if motion is None else (motion[here], trunk[here].numpy())
             parts.append(
-                _summarise(
-                    self.model.config.target, values, upper[ends], lower[ends], features[ends], self.spread,
-                    return_samples, context,
-                )
+                _summarise(elbow, wrist, features[ends], upper[ends], lower[ends], self.spread, return_samples, context)
             )
         return _concatenate(parts)
 
@@ -204,9 +202,8 @@ class PosePredictor:
 
     def deterministic_wrist(self, trunk: torch.Tensor, upper_len, lower_len) -> np.ndarray:
         """Wrist positions ``(B, 3)`` of one pass with dropout off, from trunk outputs ``(B, W)``."""
-        values = self.model.sample_head(trunk, 0).numpy()
-        upper, lower = np.asarray(upper_len)[None], np.asarray(lower_len)[None]
-        return decode_positions(self.model.config.target, values, upper, lower)[1][0]
+        values = self.model.sample_head(trunk, 0)
+        return _positions(self.model.config.target, values, np.asarray(upper_len), np.asarray(lower_len))[1][:, 0]
 
     @torch.no_grad()
     def _trunk_features(self, features: torch.Tensor, sequence_start: np.ndarray, rows: np.ndarray) -> torch.Tensor:
@@ -285,16 +282,16 @@ class StreamingPredictor:
             else:
                 self._rows.append(row)
             trunk = model.trunk(torch.from_numpy(np.stack(self._rows))[None])
-        values = model.sample_head(trunk, self.mc_samples)
         upper, lower = self._lengths
-        context = None
-        if self.predictor.spread.needs_context and self.mc_samples > 1:
-            wrist = self.predictor.deterministic_wrist(trunk, upper, lower)
-            motion, self._motion = motion_features(wrist, row[None], self._motion)
-            context = (motion, trunk.numpy())
-        return _summarise(
-            model.config.target, values, upper, lower, row[None], self.predictor.spread, return_samples, context
-        )
+        spread = self.predictor.spread
+        if spread.needs_context and self.mc_samples > 1:  # one more network, dropout off, in the same batch
+            masks = [torch.cat([mask, torch.ones_like(mask[:1])]) for mask in model.dropout_masks(self.mc_samples)]
+            elbow, wrist = _positions(model.config.target, model.sample_head(trunk, self.mc_samples, masks), upper, lower)
+            elbow, wrist, deterministic = elbow[:, :-1], wrist[:, :-1], wrist[:, -1]
+            motion, self._motion = motion_features(deterministic, row[None], self._motion)
+            return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples, (motion, trunk.numpy()))
+        elbow, wrist = _positions(model.config.target, model.sample_head(trunk, self.mc_samples), upper, lower)
+        return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples)
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")
@@ -352,28 +349,32 @@ def _masked_var(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.where(mask, (values - mean[:, None]) ** 2, 0.0).sum(axis=1) / np.maximum(count, 1)
 
 
+def _positions(target: str, values: torch.Tensor, upper_len: np.ndarray, lower_len: np.ndarray) -> tuple:
+    """Elbow and wrist positions ``(B, S, 3)`` of raw target samples ``(S, B, size)`` (arm lengths ``(B,)``)."""
+    elbow, wrist = decode_positions(target, values.numpy(), upper_len[None], lower_len[None])
+    return np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)
+
+
 def _summarise(
-    target: str,
-    values: torch.Tensor,
-    upper_len,
-    lower_len,
+    elbow: np.ndarray,
+    wrist: np.ndarray,
     inputs: np.ndarray,
+    upper_len: np.ndarray,
+    lower_len: np.ndarray,
     spread: SpreadModel,
     return_samples: bool,
     context: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PoseResult:
-    """Positions, spread and multimodality of target samples ``(S, B, size)`` at feature rows ``inputs``.
+    """Mean, spread and multimodality of position samples ``(B, S, 3)`` at feature rows ``inputs``.
 
     The samples are widened about their mean by ``spread``'s per-estimate factor (the calibrated
     spread; ``context`` is the motion check and the trunk output it may need), so the returned
     samples and standard deviations agree; multimodality is judged on the draws themselves. A
     single draw has no spread to widen.
     """
-    elbow, wrist = decode_positions(target, values.numpy(), upper_len[None], lower_len[None])
-    elbow, wrist = np.swapaxes(elbow, 0, 1), np.swapaxes(wrist, 0, 1)  # (B, S, 3)
     wrist_mean, elbow_mean = wrist.mean(axis=1), elbow.mean(axis=1)
     raw = PoseResult(wrist_mean, elbow_mean, wrist.std(axis=1), elbow.std(axis=1), multimodal(wrist))
-    if len(values) > 1:
+    if wrist.shape[1] > 1:
         factor = spread.factor(inputs, upper_len, lower_len, raw, *(context or (None, None)))
     else:
         factor = np.ones(len(wrist_mean))
