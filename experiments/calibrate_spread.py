@@ -31,11 +31,12 @@ computes):
   watch says it moves?): 0.493;
 - with the LSTM's 128 numbers of state instead: 0.496; their moving averages overfit (0.478);
 - with both: **0.517**, which is what ships. Forearm directions against the watch's axes added
-  nothing (0.516), nor did squares of the first inputs (0.516). A 64-unit MLP (gamma deviance) on
-  the first inputs reached 0.487 after one epoch, then overfit; on all of them, 0.522, then overfit.
-  Eval draw 4, the earlier report's draw, was looked at while these were chosen, so the figures are
-  now reported on 36 subjects of draw 5, which nothing saw: 90% region 91%, correlation 0.45
-  (0.40 with the first inputs alone, same subjects).
+  nothing (0.516), nor did squares of the first inputs (0.516), nor how far a second, smaller
+  network (32 units, 200 subjects) puts the wrist from this one (0.517; alone 0.470). A 64-unit
+  MLP (gamma deviance) on the first inputs reached 0.487 after one epoch, then overfit; on all of
+  them, 0.522, then overfit. Eval draw 4, the earlier report's draw, was looked at while these were
+  chosen, so the figures are now reported on 36 subjects of draw 5, which nothing saw: 90% region
+  91%, correlation 0.45 (0.40 with the first inputs alone, same subjects).
 
 Much of what remains is per subject: each subject's mean error alone correlates 0.38 with the error,
 and a subject's habits (how their elbow swings, how the watch sits) are not in one watch's signals.
