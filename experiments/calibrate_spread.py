@@ -39,7 +39,9 @@ computes):
   91%, correlation 0.45 (0.40 with the first inputs alone, same subjects).
 
 Much of what remains is per subject: each subject's mean error alone correlates 0.38 with the error,
-and a subject's habits (how their elbow swings, how the watch sits) are not in one watch's signals.
+while on the 36 reported subjects a subject's mean spread follows their mean error with only 0.25
+(within a subject: 0.46 on average). A subject's habits (how their elbow swings, how the watch
+sits) are not in one watch's signals.
 
 ``--write`` stores the adaptive model in the model file (metadata ``spread_model``, plain numbers),
 which inference applies to every spread, offline and streaming; ``watchdemo pose eval --json``
