@@ -164,9 +164,7 @@ class PosePredictor:
         ``upper_arm_m`` and ``lower_arm_m`` are scalars or one value per feature row.
         """
         rows = np.arange(len(features)) if rows is None else np.asarray(rows)
-        upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
-        lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
-        features = np.ascontiguousarray(features[:, : self.model.config.n_features], dtype=np.float32)
+        features, upper, lower = self._prepared(features, upper_arm_m, lower_arm_m)
         motion = None
         if self.spread.needs_context and mc_samples > 1:
             motion, trunk = self.difficulty_context(features, sequence_start, upper, lower, rows)
@@ -192,9 +190,7 @@ class PosePredictor:
         as for :meth:`predict_rows`): the motion check (:mod:`watchdemo.pose.motion_check`, run over
         each whole recording, of the wrist estimated with dropout off, which is the same offline and
         streaming) and the trunk output ``(len(rows), W)``."""
-        features = np.ascontiguousarray(features[:, : self.model.config.n_features], dtype=np.float32)
-        upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
-        lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
+        features, upper, lower = self._prepared(features, upper_arm_m, lower_arm_m)
         trunk = self._trunk_features(torch.from_numpy(features), sequence_start, np.arange(len(features)))
         motion = recording_motion_features(self.deterministic_wrist(trunk, upper, lower), features, sequence_start)
         rows = np.asarray(rows)
@@ -204,6 +200,13 @@ class PosePredictor:
         """Wrist positions ``(B, 3)`` of one pass with dropout off, from trunk outputs ``(B, W)``."""
         values = self.model.sample_head(trunk, 0)
         return _positions(self.model.config.target, values, np.asarray(upper_len), np.asarray(lower_len))[1][:, 0]
+
+    def _prepared(self, features: np.ndarray, upper_arm_m, lower_arm_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The columns this model takes, as float32 rows, and the arm lengths, one per row."""
+        features = np.ascontiguousarray(features[:, : self.model.config.n_features], dtype=np.float32)
+        upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))
+        lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))
+        return features, upper, lower
 
     @torch.no_grad()
     def _trunk_features(self, features: torch.Tensor, sequence_start: np.ndarray, rows: np.ndarray) -> torch.Tensor:

@@ -18,9 +18,9 @@ Per datagram and for each window of :data:`WINDOWS` datagrams (0.1, 0.25 and 0.7
 
 Both velocities are smoothed by the same exponential filter (:data:`VELOCITY_SMOOTHING`), so that
 neither lags the other: on the true wrist of virtual people the residual is then a fifth of the
-measured change where the watch moves, against a third with only the estimate smoothed, and an arm
-turned 40 degrees about the shoulder shows three times the truth's residual, against twice (three
-20 s sessions, an ad-hoc check; ``tests/test_motion_check.py`` holds one).
+measured change where the watch moves, against a third to a half with only the estimate smoothed,
+and an arm turned 40 degrees about the shoulder shows 3.0-3.6 times the truth's residual, against
+1.6-2.1 times (three 20 s sessions, an ad-hoc check; ``tests/test_motion_check.py`` holds one).
 
 Each also averaged over the last :data:`AVERAGES` datagrams (exponential moving averages), so the
 model sees whether the disagreement persists. Everything is causal and carried in a
@@ -36,7 +36,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from watchdemo.core.rotations import sixd_to_matrix
-from watchdemo.pose.features import feature_block
+from watchdemo.pose.features import WATCH_FEATURES, feature_block
 
 #: Windows (datagrams) over which velocity changes are compared.
 WINDOWS: tuple[int, ...] = (8, 20, 60)
@@ -54,7 +54,7 @@ _BASE = tuple(f"log_{name}_dv_{window}" for window in WINDOWS for name in _COMPA
 #: Names of the columns :func:`motion_features` returns, in order.
 MOTION_FEATURES: tuple[str, ...] = _BASE + tuple(f"{name}_avg_{tau}" for tau in AVERAGES for name in _BASE)
 
-_DT = 0
+_DT = WATCH_FEATURES.index("dt")
 _LVEL, _ROT6D = feature_block("lvel"), feature_block("rot6d")
 
 
