@@ -64,6 +64,29 @@ def test_mc_samples_are_returned_and_summarised(predictor):
     np.testing.assert_allclose(np.linalg.norm(draws.elbow_samples, axis=-1), 0.3, atol=1e-4)
 
 
+def test_dropout_masks_drop_and_scale_as_torch_dropout_does(predictor):
+    model = predictor.model
+    keep = 1.0 - model.config.dropout
+    masks = model.dropout_masks(2000, np.random.default_rng(0))
+    assert [mask.shape for mask in masks] == [(2000, 1, layer.out_features) for layer in model.hidden]
+    for mask in masks:
+        assert torch.unique(mask).tolist() == [0.0, pytest.approx(1.0 / keep)]
+        assert abs(float((mask > 0).float().mean()) - keep) < 0.005  # 256 000 draws: 5 standard errors
+
+
+def test_torch_seed_fixes_the_streamed_dropout_draws(predictor):
+    # The masks come from NumPy (faster); a stream's generator is seeded from torch's.
+    session = make_session(seconds=1, seed=33)
+
+    def streamed_spread(seed):
+        torch.manual_seed(seed)
+        stream = predictor.stream(0.3, 0.25, mc_samples=30)
+        return np.concatenate([stream.push(row).wrist_std for row in session.fields[:40]])
+
+    np.testing.assert_array_equal(streamed_spread(4), streamed_spread(4))
+    assert not np.allclose(streamed_spread(4), streamed_spread(5))
+
+
 def test_bad_fields_are_a_user_error(predictor):
     with pytest.raises(UserError, match="shape"):
         predictor.predict_session(np.zeros((10, 5), np.float32), 0.3, 0.25)

@@ -216,7 +216,7 @@ class PosePredictor:
             output = torch.empty(len(features), self.model.config.lstm_hidden)
             starts = np.flatnonzero(sequence_start == np.arange(len(features)))
             for start, stop in zip(starts, list(starts[1:]) + [len(features)]):
-                output[start:stop] = self.model.trunk_sequence(features[None, start:stop])[0][0]
+                output[start:stop] = self.model.trunk_sequence(features[None, start:stop])[0]
             return output[torch.from_numpy(rows)]
         parts = []
         for first in range(0, len(rows), 8192):
@@ -262,9 +262,10 @@ class StreamingPredictor:
         self.mc_samples = mc_samples
         self.calibration = calibration
         self._rows: collections.deque[np.ndarray] = collections.deque(maxlen=predictor.window)
-        self._state: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._state: list[tuple[torch.Tensor, torch.Tensor]] | None = None
         self._motion: MotionState | None = None
         self._lengths = (np.array([self.upper_arm_m]), np.array([self.lower_arm_m]))
+        self._generator = np.random.default_rng(int(torch.randint(2**62, ())))  # torch.manual_seed fixes it
 
     @torch.no_grad()
     def push(self, fields: np.ndarray, return_samples: bool = False) -> PoseResult:
@@ -277,8 +278,7 @@ class StreamingPredictor:
             row[_REL_PRESSURE] = 0.0  # no pressure reference yet
         model = self.predictor.model
         if model.config.stateful:
-            output, self._state = model.trunk_sequence(torch.from_numpy(row)[None, None], self._state)
-            trunk = output[0]
+            trunk, self._state = model.trunk_step(torch.from_numpy(row)[None], self._state)
         else:
             if not self._rows:
                 self._rows.extend([row] * self._rows.maxlen)
@@ -287,13 +287,14 @@ class StreamingPredictor:
             trunk = model.trunk(torch.from_numpy(np.stack(self._rows))[None])
         upper, lower = self._lengths
         spread = self.predictor.spread
+        masks = model.dropout_masks(self.mc_samples, self._generator)
         if spread.needs_context and self.mc_samples > 1:  # one more network, dropout off, in the same batch
-            masks = [torch.cat([mask, torch.ones_like(mask[:1])]) for mask in model.dropout_masks(self.mc_samples)]
+            masks = [torch.cat([mask, torch.ones_like(mask[:1])]) for mask in masks]
             elbow, wrist = _positions(model.config.target, model.sample_head(trunk, self.mc_samples, masks), upper, lower)
             elbow, wrist, deterministic = elbow[:, :-1], wrist[:, :-1], wrist[:, -1]
             motion, self._motion = motion_features(deterministic, row[None], self._motion)
             return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples, (motion, trunk.numpy()))
-        elbow, wrist = _positions(model.config.target, model.sample_head(trunk, self.mc_samples), upper, lower)
+        elbow, wrist = _positions(model.config.target, model.sample_head(trunk, self.mc_samples, masks), upper, lower)
         return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples)
 
 

@@ -23,6 +23,7 @@ import dataclasses
 import os
 from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -119,15 +120,32 @@ class PoseModel(nn.Module):
         output, _ = self.lstm(x)
         return output[:, -1]
 
-    def trunk_sequence(
-        self, rows: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None
-    ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
-        """Stateful trunk: features ``(B, T, width)`` of consecutive raw rows ``(B, T, F)``.
+    def trunk_sequence(self, rows: torch.Tensor) -> torch.Tensor:
+        """Stateful trunk: features ``(B, T, width)`` of consecutive raw rows ``(B, T, F)``, from rest.
 
-        Returns the LSTM's output at every step and its final state, to continue from.
+        The LSTM's output at every step; :meth:`trunk_step` continues one row at a time.
         """
-        output, state = self.lstm((rows - self.feature_mean) / self.feature_std, state)
-        return output, state
+        return self.lstm((rows - self.feature_mean) / self.feature_std)[0]
+
+    def trunk_step(
+        self, row: torch.Tensor, state: list[tuple[torch.Tensor, torch.Tensor]] | None = None
+    ) -> tuple[torch.Tensor, list[tuple[torch.Tensor, torch.Tensor]]]:
+        """One step of the stateful trunk: features ``(B, width)`` of one raw row ``(B, F)``.
+
+        The network of :meth:`trunk_sequence`, one :func:`torch.lstm_cell` per layer, which for a
+        single datagram takes half the time of ``nn.LSTM``'s call (0.13 against 0.28 ms here).
+        ``state`` holds each layer's ``(h, c)``; ``None`` starts from zeros.
+        """
+        x = (row - self.feature_mean) / self.feature_std
+        zeros = torch.zeros(len(row), self.config.lstm_hidden)
+        state = state or [(zeros, zeros)] * self.config.lstm_layers
+        new_state = []
+        for layer, (h, c) in enumerate(state):
+            weights = [getattr(self.lstm, f"{name}_l{layer}") for name in ("weight_ih", "weight_hh", "bias_ih", "bias_hh")]
+            h, c = torch.lstm_cell(x, (h, c), *weights)
+            new_state.append((h, c))
+            x = h
+        return x, new_state
 
     def head(self, features: torch.Tensor, masks: list[torch.Tensor] | None = None) -> torch.Tensor:
         """Standardised target values from trunk features ``(..., width)``.
@@ -154,17 +172,22 @@ class PoseModel(nn.Module):
         """Raw target values from standardised ones."""
         return values * self.target_std + self.target_mean
 
-    def dropout_masks(self, mc_samples: int) -> list[torch.Tensor]:
+    def dropout_masks(self, mc_samples: int, generator: np.random.Generator | None = None) -> list[torch.Tensor]:
         """Dropout masks of ``mc_samples`` thinned networks: one ``(S, 1, width)`` per hidden layer.
 
         Entries are 0 (dropped) or ``1 / (1 - p)``, exactly as :func:`torch.nn.functional.dropout`
         scales them. Drawing a mask per network rather than per value is what makes MC dropout
         cheap here: random numbers for ``S x width`` values instead of ``S x batch x width``.
+
+        The uniforms come from NumPy's ``generator``, four times faster than ``torch.rand`` for the
+        150 x 256 a streamed datagram needs (0.17 against 0.72 ms, ``experiments/bench_pose.py``);
+        without one, a generator is seeded from torch's, so ``torch.manual_seed`` still fixes them.
         """
+        generator = generator or np.random.default_rng(int(torch.randint(2**62, ())))
         keep = 1.0 - self.config.dropout
-        return [
-            (torch.rand(mc_samples, 1, layer.out_features) < keep).float() / keep for layer in self.hidden
-        ]
+        widths = [layer.out_features for layer in self.hidden]
+        kept = generator.random((mc_samples, 1, sum(widths)), dtype=np.float32) < keep
+        return list(torch.from_numpy(kept.astype(np.float32) / np.float32(keep)).split(widths, dim=-1))
 
     @torch.no_grad()
     def sample_head(

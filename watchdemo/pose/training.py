@@ -120,7 +120,7 @@ class ChunkSampler:
 
     def loss(self, model: PoseModel, starts: np.ndarray) -> torch.Tensor:
         index = torch.from_numpy(starts[:, None] + np.arange(self.length))
-        output, _ = model.trunk_sequence(self.features[index])
+        output = model.trunk_sequence(self.features[index])
         scored = slice(self.burn_in, None)
         return torch.nn.functional.l1_loss(model.head(output[:, scored]), self.targets[index][:, scored])
 
@@ -130,7 +130,7 @@ class ChunkSampler:
         model.eval()
         total = 0.0
         for start, stop in self.bounds:
-            output, _ = model.trunk_sequence(self.features[None, start:stop])
+            output = model.trunk_sequence(self.features[None, start:stop])
             total += torch.nn.functional.l1_loss(model.head(output[0]), self.targets[start:stop], reduction="sum").item()
         return total / self.targets.numel()
 
