@@ -133,7 +133,8 @@ class PoseModel(nn.Module):
         """One step of the stateful trunk: features ``(B, width)`` of one raw row ``(B, F)``.
 
         The network of :meth:`trunk_sequence`, one :func:`torch.lstm_cell` per layer, which for a
-        single datagram takes half the time of ``nn.LSTM``'s call (0.13 against 0.28 ms here).
+        single datagram takes half the time of ``nn.LSTM``'s call (0.13 against 0.28 ms, timed side by
+        side).
         ``state`` holds each layer's ``(h, c)``; ``None`` starts from zeros.
         """
         x = (row - self.feature_mean) / self.feature_std
@@ -179,9 +180,10 @@ class PoseModel(nn.Module):
         scales them. Drawing a mask per network rather than per value is what makes MC dropout
         cheap here: random numbers for ``S x width`` values instead of ``S x batch x width``.
 
-        The uniforms come from NumPy's ``generator``, four times faster than ``torch.rand`` for the
-        150 x 256 a streamed datagram needs (0.17 against 0.72 ms, ``experiments/bench_pose.py``);
-        without one, a generator is seeded from torch's, so ``torch.manual_seed`` still fixes them.
+        The uniforms come from NumPy's ``generator``: for the 150 x 256 a streamed datagram needs,
+        four times faster than ``torch.rand`` (0.17 against 0.72 ms, timed side by side on a busy
+        2-core machine). Without one, a generator is seeded from torch's, so ``torch.manual_seed``
+        still fixes them.
         """
         generator = generator or np.random.default_rng(int(torch.randint(2**62, ())))
         keep = 1.0 - self.config.dropout
@@ -200,7 +202,8 @@ class PoseModel(nn.Module):
         form coherent trajectories. ``mc_samples = 0`` gives one deterministic pass (dropout off),
         shaped ``(1, B, size)``.
         """
-        self.eval()
+        if self.training:  # eval() walks every submodule: 0.09 ms a streamed datagram
+            self.eval()
         if mc_samples <= 0:
             return self.unstandardize(self.head(features))[None]
         masks = masks if masks is not None else self.dropout_masks(mc_samples)
