@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from watchdemo.core.kinematics import JOINT_LIMITS, arm_positions, joint_rotations
+from watchdemo.core.rotations import sixd_to_matrix
 from watchdemo.pose.targets import (
     TARGET_SIZES,
     TARGETS,
@@ -32,3 +33,13 @@ def test_quaternion_target_has_nonnegative_w_and_unknown_target_fails():
     assert values[0, 0] >= 0 and values[0, 4] >= 0
     with pytest.raises(ValueError, match="sixd"):
         encode_targets("euler", rotations.upper, rotations.lower, 0.3, 0.25)
+
+
+def test_a_raw_network_output_decodes_through_its_gram_schmidt_rotation():
+    # Network outputs are not unit vectors: the bones point along the first column of the rotation
+    # Gram-Schmidt makes of them (what the positions would be through the whole matrix).
+    values = np.random.default_rng(1).normal(size=(200, 12))
+    elbow, wrist = decode_positions("sixd", values, 0.3, 0.25)
+    upper, lower = sixd_to_matrix(values[:, :6]), sixd_to_matrix(values[:, 6:])
+    np.testing.assert_allclose(elbow, 0.3 * upper[:, :, 0], atol=1e-9)
+    np.testing.assert_allclose(wrist - elbow, 0.25 * lower[:, :, 0], atol=1e-9)

@@ -18,7 +18,6 @@ from watchdemo.core.rotations import (
     matrix_to_quat,
     matrix_to_sixd,
     quat_to_matrix,
-    sixd_to_matrix,
 )
 
 TARGET_SIZES: dict[str, int] = {"sixd": 12, "quat": 8, "xyz": 6, "polar": 4}
@@ -57,12 +56,16 @@ def decode_positions(target: str, values: np.ndarray, upper_len, lower_len) -> t
         return values[..., 0:3], values[..., 3:6]
     if target == "polar":
         upper_dir, lower_dir = _direction(values[..., 0:2]), _direction(values[..., 2:4])
-    elif target == "sixd":
-        upper_dir, lower_dir = sixd_to_matrix(values[..., 0:6])[..., :, 0], sixd_to_matrix(values[..., 6:12])[..., :, 0]
+    elif target == "sixd":  # a bone's direction is its rotation's first column, which Gram-Schmidt only normalises
+        upper_dir, lower_dir = _unit(values[..., 0:3]), _unit(values[..., 6:9])
     else:
         upper_dir, lower_dir = quat_to_matrix(values[..., 0:4])[..., :, 0], quat_to_matrix(values[..., 4:8])[..., :, 0]
     elbow = upper_dir * upper_len
     return elbow, elbow + lower_dir * lower_len
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    return vectors / np.sqrt((vectors * vectors).sum(axis=-1, keepdims=True) + 1e-12)
 
 
 def _polar(direction: np.ndarray) -> np.ndarray:
