@@ -1,9 +1,11 @@
 """Speed of the pose stage: streaming (150 MC samples per datagram) and offline `pose run`.
 
-    .venv/bin/python experiments/bench_pose.py [--model PATH] [--threads N]
+    .venv/bin/python experiments/bench_pose.py [--model PATH] [--threads N] [--runs 5]
 
-Targets (issue 3): streaming >= 100 predictions/s with 150 MC samples and p99 <= 15 ms on this
-2-core CPU; `pose run` >= 100x real time. Writes ``experiments/results/bench_pose.json``.
+Targets: streaming >= 500 predictions/s with 150 MC samples (issue 16; issue 3 asked 100) and
+p99 <= 15 ms on this 2-core CPU; `pose run` >= 100x real time. The machine is shared and its speed
+swings from minute to minute, so streaming is timed ``--runs`` times and the median run reported,
+every run beside it. Writes ``experiments/results/bench_pose.json``.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ def main() -> None:
     parser.add_argument("--model", type=Path, default=None)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seconds", type=float, default=120.0, help="length of the virtual session")
+    parser.add_argument("--runs", type=int, default=5, help="timed streaming runs (3000 datagrams each)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     predictor = PosePredictor.load(args.model)
@@ -40,7 +43,8 @@ def main() -> None:
     lengths = (session.subject.upper_arm_m, session.subject.lower_arm_m)
     duration = float(session.send_time_s[-1])
 
-    streaming = benchmark_streaming(predictor, session.fields[:3000], *lengths, mc_samples=150)
+    runs = [benchmark_streaming(predictor, session.fields[:3000], *lengths, mc_samples=150) for _ in range(args.runs)]
+    streaming = {**sorted(runs, key=lambda run: run["hz"])[len(runs) // 2], "runs_hz": [run["hz"] for run in runs]}
     offline = {}
     for mc in (OFFLINE_MC_SAMPLES, 150):
         started = time.perf_counter()
@@ -67,7 +71,8 @@ def main() -> None:
     }
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(report, indent=1))
-    print(f"streaming: {streaming['hz']:.0f} predictions/s with 150 MC samples, p50 {streaming['p50_ms']:.2f} ms, "
+    print(f"streaming: {streaming['hz']:.0f} predictions/s with 150 MC samples (median of "
+          f"{', '.join(f'{hz:.0f}' for hz in streaming['runs_hz'])}), p50 {streaming['p50_ms']:.2f} ms, "
           f"p99 {streaming['p99_ms']:.2f} ms")
     for key, value in offline.items():
         print(f"{key}: {value:.0f}x")
