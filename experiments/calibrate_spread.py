@@ -41,7 +41,10 @@ computes):
 Much of what remains is per subject: each subject's mean error alone correlates 0.38 with the error,
 while on the 36 reported subjects a subject's mean spread follows their mean error with only 0.25
 (within a subject: 0.46 on average). A subject's habits (how their elbow swings, how the watch
-sits) are not in one watch's signals.
+sits) are not in one watch's signals. A perfect per-subject signal (g times each calibration
+subject's true mean error over mean g) would reach 0.593; running means from the recording's start
+of the motion check and the raw spread gave 0.507, and a causal moving average of log g at most
+0.521, so neither ships.
 
 ``--write`` stores the adaptive model in the model file (metadata ``spread_model``, plain numbers),
 which inference applies to every spread, offline and streaming; ``watchdemo pose eval --json``
