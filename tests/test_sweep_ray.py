@@ -66,12 +66,15 @@ def test_a_sweep_stopped_after_its_first_task_resumes_to_the_same_table(tmp_path
             os.killpg(process.pid, signal.SIGKILL)
     assert process.returncode == (130 if stop == signal.SIGINT else -signal.SIGKILL)
     assert sorted(p.stem for p in (out / store.TASKS).iterdir()) == [scripted]  # BC was still training
-    assert not list(out.rglob("*.tmp"))
     if stop == signal.SIGINT:
         assert f"interrupted: 1 of 2 tasks have finished, in {out}" in stdout
+        # A Ctrl-C that lands while the tables are written leaves no half-written one (under load it
+        # once left results.md.tmp, from a writer of the table's own).
+        assert not list(out.glob(".results.partial.*"))
 
     resumed = subprocess.run([*TWO_TASKS, "--out", str(out)], capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert not list(out.glob(".results.partial.*"))  # what a SIGKILL left half-written is replaced whole
     report = report_of(resumed)
     assert {k: report[k] for k in ("engine", "address", "tasks", "finished", "failed", "skipped")} == {
         "engine": "ray", "address": "local", "tasks": 2, "finished": 1, "failed": 0, "skipped": 1}

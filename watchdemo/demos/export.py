@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import atomic_write_json, atomic_write_text
 from watchdemo.envs.observation import flat_names, join_flat, split_flat
 
 ENV_ID = "watchdemo/ShelfPlace-v0"
@@ -207,10 +208,11 @@ def export_lerobot(episodes: list[Episode], out: Path, fps: float, robot_type: s
         "video_path": None,
         "features": _features(len(flat_names())),
     }
-    (out / "meta" / "info.json").write_text(json.dumps(info, indent=4) + "\n")
     for name, lines in (("episodes", episode_lines), ("episodes_stats", stats_lines),
                         ("tasks", [{"task_index": 0, "task": TASK}])):
-        (out / "meta" / f"{name}.jsonl").write_text("".join(json.dumps(line) + "\n" for line in lines))
+        atomic_write_text(out / "meta" / f"{name}.jsonl", "".join(json.dumps(line) + "\n" for line in lines))
+    # Last: it is what marks the folder as holding a dataset, so an export cut short can be run again.
+    atomic_write_json(out / "meta" / "info.json", info, indent=4)
     return out
 
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from watchdemo.core.cli_options import positive_int
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import atomic_write_json, atomic_write_text
 
 #: ``watchdemo train`` options that map one to one onto :class:`TrainConfig` fields.
 _CONFIG_OPTIONS = (
@@ -311,8 +312,8 @@ def _compare(args: argparse.Namespace) -> int:
     summaries = compare_runs(args.runs, goals, label, perturb=args.perturb, seed=args.seed, demos=args.demos)
     print(text_table(summaries))
     folder = make_folder(args.out, "--out")
-    (folder / "compare.md").write_text(markdown(summaries))
-    (folder / "compare.json").write_text(json.dumps(summaries, indent=1) + "\n")
+    atomic_write_text(folder / "compare.md", markdown(summaries))
+    atomic_write_json(folder / "compare.json", summaries, indent=1)
     written = [folder / "compare.md", compare_figure(summaries, folder / "compare.png"), folder / "compare.json"]
     print(f"wrote {', '.join(str(path) for path in written)}")
     if args.json:

@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from watchdemo.core.files import atomic_path
+
 #: The columns of the table: (summary key, heading, format), a percentage where the format is "%".
 COLUMNS = (
     ("success_rate", "success", "%"),
@@ -102,6 +104,7 @@ def compare_figure(summaries: list[dict[str, Any]], out: Path) -> Path:
     first = summaries[0]
     figure.suptitle(f"{first['goals']} ({first['n_goals']} goals){', perturbed' if first['perturb'] else ''}")
     figure.tight_layout()
-    figure.savefig(out, dpi=110)
+    with atomic_path(out) as partial:
+        figure.savefig(partial, dpi=110)
     plt.close(figure)
     return Path(out)

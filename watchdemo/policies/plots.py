@@ -166,6 +166,7 @@ def regions_figure(evaluation: Evaluation, out: Path) -> Path:
     figure.suptitle(f"{evaluation.algo} on {evaluation.goals}{' (perturbed)' if evaluation.perturb else ''}: "
                     "success by region")
     figure.tight_layout(rect=(0, 0.06, 1, 1))
-    figure.savefig(out, dpi=120)
+    with atomic_path(out) as partial:
+        figure.savefig(partial, dpi=120)
     plt.close(figure)
     return out

@@ -17,11 +17,11 @@
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 from typing import Any
 
 from watchdemo.core.errors import UserError
+from watchdemo.core.files import atomic_path, atomic_write_json
 from watchdemo.envs.observation import observation_slice
 
 TRAJECTORIES_CSV = "trajectories.csv"
@@ -85,7 +85,7 @@ def outcome(index: int, result: Any) -> dict[str, Any]:
 
 def write_csv(evaluation: Any, path: Path) -> Path:
     """Write every episode of ``evaluation``, one row per goal and step, to the CSV file ``path``."""
-    with open(path, "w", newline="") as file:
+    with atomic_path(path) as partial, open(partial, "w", newline="") as file:
         writer = csv.writer(file)
         writer.writerow(("goal_index", *CSV_COLUMNS))
         for index, result in enumerate(evaluation.results):
@@ -112,7 +112,7 @@ def write_mcap(evaluation: Any, path: Path) -> Path:
                 "goals": evaluation.goals, "perturb": evaluation.perturb, "n_goals": len(evaluation.results),
                 "dt_s": evaluation.dt}
     count = len(evaluation.results)
-    with SessionWriter(path, metadata) as writer:
+    with atomic_path(path) as partial, SessionWriter(partial, metadata) as writer:
         start_ns = 0
         for index, result in enumerate(evaluation.results):
             summary = {key: value for key, value in outcome(index, result).items() if key in EPISODE_SCHEMA["properties"]}
@@ -127,7 +127,7 @@ def write_rollouts(evaluation: Any, folder: Path) -> list[Path]:
     """Write ``trajectories.csv``, ``trajectories.mcap`` and ``summary.json`` into ``folder``; return their paths."""
     folder = make_folder(folder, "--out")
     summary = {**evaluation.summary(), "episodes": [outcome(i, r) for i, r in enumerate(evaluation.results)]}
-    (folder / SUMMARY_JSON).write_text(json.dumps(summary, indent=1) + "\n")
+    atomic_write_json(folder / SUMMARY_JSON, summary, indent=1)
     return [write_csv(evaluation, folder / TRAJECTORIES_CSV), write_mcap(evaluation, folder / TRAJECTORIES_MCAP),
             folder / SUMMARY_JSON]
 

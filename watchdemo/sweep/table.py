@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from watchdemo.core.files import atomic_write_json
+from watchdemo.core.files import atomic_path, atomic_write_json, atomic_write_text
 
 #: Figures aggregated over seeds.
 FIGURES = ("success_rate", "placement_error_cm_median", "collision_rate", "dtw")
@@ -82,10 +82,11 @@ def success_figure(table: list[dict[str, Any]], out: Path) -> Path:
     ax.set(ylabel="success (%, mean ± std over seeds)", ylim=(0, 105))
     ax.legend(fontsize=8)
     figure.tight_layout()
-    temporary = Path(f"{out}.tmp")
-    figure.savefig(temporary, dpi=110, format="png")
-    plt.close(figure)
-    temporary.replace(out)
+    try:
+        with atomic_path(out) as partial:
+            figure.savefig(partial, dpi=110, format="png")
+    finally:
+        plt.close(figure)
     return out
 
 
@@ -94,7 +95,5 @@ def write_results(stem: Path, rows: list[dict[str, Any]], meta: dict[str, Any], 
     table = aggregate(rows)
     data, text = Path(f"{stem}.json"), Path(f"{stem}.md")
     atomic_write_json(data, {"meta": meta, "table": table, "runs": rows})
-    temporary = Path(f"{text}.tmp")
-    temporary.write_text(markdown(table, meta, title))
-    temporary.replace(text)
+    atomic_write_text(text, markdown(table, meta, title))
     return [data, text] + ([success_figure(table, Path(f"{stem}.png"))] if plot and table else [])
