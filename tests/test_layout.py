@@ -49,3 +49,54 @@ def test_the_check_sees_imports_inside_functions(tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text("def f():\n    from watchdemo.policies.train import train\n")
     assert imported_modules(probe) == {"watchdemo.policies.train"}
+
+
+#: Writers allowed to write in place: the recorder streams into its session file (MCAP chunks,
+#: recovered after a kill by `record/session_io.py`), and `plot_demos` draws at whatever path its
+#: caller gives, which is an atomic partial.
+WRITES_IN_PLACE = {("record/session_io.py", "__init__"), ("demos/dataset.py", "plot_demos")}
+
+
+def writes_outside_core_files(path: Path, root: Path = PACKAGE) -> list[str]:
+    """Calls that write a file (``write_text``, ``write_bytes``, ``savefig``, ``open`` for writing)
+    at anything but an atomic partial path, as ``FILE:FUNCTION:LINE``."""
+    source = path.read_text()
+    found = []
+    for function in ast.walk(ast.parse(source)):
+        if not isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        for call in ast.walk(function):
+            if not isinstance(call, ast.Call):
+                continue
+            func = call.func
+            if isinstance(func, ast.Attribute) and func.attr in ("write_text", "write_bytes"):
+                target = func.value
+            elif isinstance(func, ast.Attribute) and func.attr == "savefig" and call.args:
+                target = call.args[0]
+            elif isinstance(func, ast.Name) and func.id == "open" and any(m in _open_mode(call) for m in "wax"):
+                target = call.args[0]
+            else:
+                continue
+            if "partial" not in ast.get_source_segment(source, target):
+                found.append(f"{path.relative_to(root)}:{function.name}:{call.lineno}")
+    return found
+
+
+def _open_mode(call: ast.Call) -> str:
+    mode = call.args[1] if len(call.args) > 1 else next((k.value for k in call.keywords if k.arg == "mode"), None)
+    return mode.value if isinstance(mode, ast.Constant) else "r"
+
+
+def test_every_output_is_written_whole_through_core_files():
+    # A Ctrl-C at the wrong moment must not leave half a file (watchdemo/core/files.py).
+    in_place = [w for p in PACKAGE.rglob("*.py") for w in writes_outside_core_files(p) if "core/files.py" not in w]
+    assert [w for w in in_place if tuple(w.split(":")[:2]) not in WRITES_IN_PLACE] == []
+
+
+def test_the_write_check_sees_a_file_written_in_place(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "def f(out, partial):\n    out.write_text('x')\n    (partial / 'a').write_text('y')\n"
+        "    open(out, mode='wb')\n    open(out)\n    fig.savefig(partial)\n"
+    )
+    assert writes_outside_core_files(probe, tmp_path) == ["probe.py:f:2", "probe.py:f:4"]
