@@ -238,7 +238,11 @@ def test_a_virtual_person_intervenes_over_udp():
     # The median, not the tail: on a shared machine another job's burst once put p99 at 130 ms in
     # CI (the tail is experiments/bench_live.py's to measure).
     assert np.percentile(result.latency_ms, 50) < 30 and len(result.latency_ms) > 1000
-    assert np.mean(result.tracking_error_cm) < 15
+    # Tracking is mostly where the estimate put the wrist when "follow me" was heard, carried along
+    # by the dead-reckoned moves: one instant's pose error, which the recognition's timing picks.
+    # A run's mean was 3-20 cm over the 40 people of experiments/intervention.py's two reports, and
+    # under two CPU hogs this person once gave 19.4 cm (5.1 in the next run) while placing the cube.
+    assert np.mean(result.tracking_error_cm) < 25
 
 
 def test_garbled_or_missing_audio_never_gives_a_command():
