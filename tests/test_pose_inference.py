@@ -70,7 +70,7 @@ def test_dropout_masks_drop_and_scale_as_torch_dropout_does(predictor):
     masks = model.dropout_masks(2000, np.random.default_rng(0))
     assert [mask.shape for mask in masks] == [(2000, 1, layer.out_features) for layer in model.hidden]
     for mask in masks:
-        assert torch.unique(mask).tolist() == [0.0, pytest.approx(1.0 / keep)]
+        assert torch.unique(mask).tolist() == torch.unique(torch.nn.functional.dropout(torch.ones(4000), 1 - keep)).tolist()
         assert abs(float((mask > 0).float().mean()) - keep) < 0.005  # 256 000 draws: 5 standard errors
 
 

@@ -133,9 +133,8 @@ class PoseModel(nn.Module):
         """One step of the stateful trunk: features ``(B, width)`` of one raw row ``(B, F)``.
 
         The network of :meth:`trunk_sequence`, one :func:`torch.lstm_cell` per layer, which for a
-        single datagram takes half the time of ``nn.LSTM``'s call (0.13 against 0.28 ms, timed side by
-        side).
-        ``state`` holds each layer's ``(h, c)``; ``None`` starts from zeros.
+        single datagram takes half the time of ``nn.LSTM``'s call (0.13 against 0.28 ms, timed side
+        by side). ``state`` holds each layer's ``(h, c)``; ``None`` starts from zeros.
         """
         x = (row - self.feature_mean) / self.feature_std
         zeros = torch.zeros(len(row), self.config.lstm_hidden)
@@ -189,7 +188,7 @@ class PoseModel(nn.Module):
         keep = 1.0 - self.config.dropout
         widths = [layer.out_features for layer in self.hidden]
         kept = generator.random((mc_samples, 1, sum(widths)), dtype=np.float32) < keep
-        return list(torch.from_numpy(kept.astype(np.float32) / np.float32(keep)).split(widths, dim=-1))
+        return list(torch.from_numpy(kept.astype(np.float32) * np.float32(1.0 / keep)).split(widths, dim=-1))
 
     @torch.no_grad()
     def sample_head(
