@@ -288,14 +288,15 @@ class StreamingPredictor:
         upper, lower = self._lengths
         spread = self.predictor.spread
         masks = model.dropout_masks(self.mc_samples, self._generator)
-        if spread.needs_context and self.mc_samples > 1:  # one more network, dropout off, in the same batch
+        checked = spread.needs_context and self.mc_samples > 1
+        if checked:  # one more network, dropout off, in the same batch
             masks = [torch.cat([mask, torch.ones_like(mask[:1])]) for mask in masks]
-            elbow, wrist = _positions(model.config.target, model.sample_head(trunk, self.mc_samples, masks), upper, lower)
-            elbow, wrist, deterministic = elbow[:, :-1], wrist[:, :-1], wrist[:, -1]
-            motion, self._motion = motion_features(deterministic, row[None], self._motion)
-            return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples, (motion, trunk.numpy()))
         elbow, wrist = _positions(model.config.target, model.sample_head(trunk, self.mc_samples, masks), upper, lower)
-        return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples)
+        if not checked:
+            return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples)
+        elbow, wrist, deterministic = elbow[:, :-1], wrist[:, :-1], wrist[:, -1]
+        motion, self._motion = motion_features(deterministic, row[None], self._motion)
+        return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples, (motion, trunk.numpy()))
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")
