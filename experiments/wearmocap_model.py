@@ -6,8 +6,17 @@ Held-out virtual subjects (``eval`` draw ``--seed``, which nothing was tuned on)
 in the reaching style (``natural``) and in the style of the authors' recorded postures
 (``recorded``, :mod:`watchdemo.sim.postures`) and, apart, reach-and-place demos. For the authors' model (``--model wearmocap-2023-12``), the
 shipped model and a constant guess (every row at the mean true pose), against the truth: combined,
-wrist and elbow error, and the forearm's and upper arm's direction error. Writes
-``experiments/results/wearmocap_model.json``.
+wrist and elbow error, and the forearm's and upper arm's direction error.
+
+For the authors' model also its own training loss on the virtual people (``their_loss``): the mean
+squared error of its 12 standardised outputs against the truth in their convention, beside the
+``Loss/test`` their training record gives for their held-out recordings: an error of this very model
+on recordings it was not trained on (the seed paper's 2.56 cm is of its earlier model). The loss is
+given with dropout off and on (the record does not say which), and over the 6 outputs that are bone
+directions alone: the other 6 carry the roll about each bone in their motion-capture segment
+frames, which only approximately match the ones used here (:mod:`watchdemo.pose.wearmocap`). The
+``recorded`` style is also scored by the collection each session took (the model was trained on
+B's). Writes ``experiments/results/wearmocap_model.json``.
 """
 
 from __future__ import annotations
@@ -20,8 +29,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from watchdemo.pose.dataset import PoseDataset
 from watchdemo.pose.inference import PosePredictor
-from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+from watchdemo.pose.synthetic import SyntheticSpec, session_dataset, subject_seeds, subject_sessions
+from watchdemo.pose.wearmocap import to_their_targets
+from watchdemo.sim.postures import COLLECTIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,6 +56,43 @@ def figures(elbow, wrist, elbow_true, wrist_true) -> dict[str, float]:
     }
 
 
+#: Of the authors' 12 outputs (forearm, then upper arm, each ``[r11, r12, r21, r22, r31, r32]``),
+#: those of the first column: the bone directions, free of their segment frames' roll convention.
+BONE_OUTPUTS = [0, 2, 4, 6, 8, 10]
+
+
+def their_loss(model, data, rows: np.ndarray) -> dict[str, float]:
+    """The authors' model's training loss at ``rows``: mean squared error of its standardised outputs."""
+    truth = (to_their_targets(data.upper[rows], data.lower[rows]) - model.output_mean) / model.output_std
+    torch.manual_seed(0)
+    squared = {mode: (model.outputs(data.features, data.sequence_start, rows, mc)[0] - truth) ** 2
+               for mode, mc in (("dropout_off", 0), ("dropout_on", 1))}
+    return {
+        **{f"{mode}": float(err.mean()) for mode, err in squared.items()},
+        **{f"{mode}_bone_directions": float(err[:, BONE_OUTPUTS].mean()) for mode, err in squared.items()},
+    }
+
+
+def score(models: dict, data: PoseDataset) -> dict:
+    """Each model's figures on the scored rows of ``data`` (the authors' with its own loss), a
+    constant guess's, and the true upper arm's mean elevation."""
+    elbow_true, wrist_true = (p[data.scored] for p in data.positions())
+    rows = np.flatnonzero(data.scored)
+    scores = {}
+    for name, model in models.items():
+        pose = model.predict_rows(data.features, data.sequence_start, data.upper_len, data.lower_len, 0, rows=rows)
+        scores[name] = figures(pose.elbow_mean, pose.wrist_mean, elbow_true, wrist_true)
+        if name == "wearmocap-2023-12":
+            scores[name]["their_loss"] = their_loss(model, data, rows)
+    if len(models) > 1:
+        constant = [np.broadcast_to(p.mean(axis=0), p.shape) for p in (elbow_true, wrist_true)]
+        scores["constant"] = figures(*constant, elbow_true, wrist_true)
+        scores["true_upper_arm_elevation_mean_deg"] = figures(elbow_true, wrist_true, elbow_true, wrist_true)[
+            "upper_arm_elevation_mean_deg"
+        ]
+    return scores
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--subjects", type=int, default=8)
@@ -61,25 +110,30 @@ def main() -> None:
         "recorded": SyntheticSpec(args.seconds, 0, styles=("recorded",)),
         "demos": SyntheticSpec(0, 6),
     }
+    authors = models["wearmocap-2023-12"]
     for motion, spec in motions.items():
-        data = synthetic_dataset(seeds, spec, progress=False)
-        elbow_true, wrist_true = (p[data.scored] for p in data.positions())
-        rows = np.flatnonzero(data.scored)
-        result[motion] = {}
-        for name, model in models.items():
-            pose = model.predict_rows(data.features, data.sequence_start, data.upper_len, data.lower_len, 0, rows=rows)
-            result[motion][name] = figures(pose.elbow_mean, pose.wrist_mean, elbow_true, wrist_true)
-        constant = [np.broadcast_to(p.mean(axis=0), p.shape) for p in (elbow_true, wrist_true)]
-        result[motion]["constant"] = figures(*constant, elbow_true, wrist_true)
-        result[motion]["true_upper_arm_elevation_mean_deg"] = figures(elbow_true, wrist_true, elbow_true, wrist_true)[
-            "upper_arm_elevation_mean_deg"
-        ]
+        parts = [(session.collection, session_dataset(session, seed)) for seed in seeds.tolist()
+                 for session in subject_sessions(seed, spec)]
+        result[motion] = score(models, PoseDataset.concatenate([data for _, data in parts]))
+        if motion == "recorded":  # the authors' model was trained on collection B alone
+            for collection in COLLECTIONS:
+                data = PoseDataset.concatenate([data for name, data in parts if name == collection])
+                scored = score({"wearmocap-2023-12": authors}, data)["wearmocap-2023-12"]
+                result[motion][f"wearmocap-2023-12, collection {collection}"] = scored
         for name, entry in result[motion].items():
             if isinstance(entry, dict):
-                print(f"{motion:9s} {name:18s} combined {entry['combined_mean_cm']:5.1f} cm (wrist {entry['wrist_mean_cm']:.1f}, "
+                print(f"{motion:9s} {name:31s} combined {entry['combined_mean_cm']:5.1f} cm (wrist {entry['wrist_mean_cm']:.1f}, "
                       f"elbow {entry['elbow_mean_cm']:.1f}); forearm {entry['forearm_direction_median_deg']:.0f} deg, "
                       f"upper arm {entry['upper_arm_direction_median_deg']:.0f} deg off; upper arm at "
                       f"{entry['upper_arm_elevation_mean_deg']:.0f} deg")
+    record = json.loads((ROOT / "watchdemo" / "pose" / "wearmocap_2023_12" / "results.json").read_text())
+    result["their_record_loss_test"] = record["Loss/test"]
+    for motion, name in [(m, "wearmocap-2023-12") for m in motions] + [
+        ("recorded", f"wearmocap-2023-12, collection {c}") for c in COLLECTIONS
+    ]:
+        loss = result[motion][name]["their_loss"]
+        print(f"{motion:9s} {name:31s} the authors' loss {loss['dropout_off']:.3f} (dropout on {loss['dropout_on']:.3f}; bone directions "
+              f"{loss['dropout_off_bone_directions']:.3f}) against {record['Loss/test']:.3f} on their held-out recordings")
     result["seconds"] = round(time.monotonic() - started, 1)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out}")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+from watchdemo.record.protocol import GYRO
 from watchdemo.sim.postures import COLLECTIONS, MATCHED, STATISTICS_FILE, fit_posture_prior, recorded_numbers
 from watchdemo.sim.virtual_human import inside_body
 from watchdemo.sim.virtual_session import make_session
@@ -61,6 +62,17 @@ def test_recorded_style_raises_the_arm_and_keeps_it_out_of_the_body():
     assert recorded.subject.heading_rad == reaching.subject.heading_rad
     with pytest.raises(ValueError, match="style must be one of"):
         make_session(task="random", seconds=5, seed=4, style="dancing")
+
+
+def test_a_recorded_session_says_whose_postures_it_has_and_moves_at_their_pace():
+    """Each ``recorded`` session takes one collection; B's people moved more calmly than A's, and
+    so do the virtual people that take B (gyro spread; ``MOVE_TIME_SCALE``)."""
+    sessions = [make_session(task="random", seconds=30, seed=seed, style="recorded") for seed in range(12)]
+    by_collection = {c: [s for s in sessions if s.collection == c] for c in COLLECTIONS}
+    assert all(by_collection.values()), {c: len(v) for c, v in by_collection.items()}
+    gyro = {c: np.mean([s.fields[:, GYRO].std() for s in group]) for c, group in by_collection.items()}
+    assert gyro["B"] < 0.9 * gyro["A"], gyro
+    assert make_session(task="random", seconds=5, seed=0).collection is None
 
 
 def test_a_mixture_splits_the_subjects_between_the_styles():

@@ -119,6 +119,13 @@ class WearMoCapPredictor:
         rows = np.arange(len(features)) if rows is None else np.asarray(rows)
         upper = np.broadcast_to(np.asarray(upper_arm_m, dtype=np.float64), (len(features),))[rows]
         lower = np.broadcast_to(np.asarray(lower_arm_m, dtype=np.float64), (len(features),))[rows]
+        values = self.outputs(features, sequence_start, rows, mc_samples) * self.output_std + self.output_mean
+        return _pose(values, upper, lower, return_samples)
+
+    @torch.no_grad()
+    def outputs(self, features: np.ndarray, sequence_start: np.ndarray, rows: np.ndarray, mc_samples: int = 0) -> np.ndarray:
+        """The network's standardised outputs ``(max(mc_samples, 1), len(rows), 12)`` at ``rows``:
+        the units of the authors' training loss. ``mc_samples=0``: dropout off, one output."""
         inputs = torch.from_numpy(self._their_inputs(features))
         samples = max(mc_samples, 1)
         self.lstm.train(mc_samples > 0)  # dropout between the LSTM layers: on for MC samples
@@ -128,8 +135,7 @@ class WearMoCapPredictor:
             windows = inputs[torch.from_numpy(index)].repeat(samples, 1, 1)
             sequence, _ = self.lstm(windows)
             outputs.append(self.head(sequence[:, -1]).reshape(samples, len(index), -1))
-        values = torch.cat(outputs, dim=1).numpy().astype(np.float64) * self.output_std + self.output_mean
-        return _pose(values, upper, lower, return_samples)
+        return torch.cat(outputs, dim=1).numpy().astype(np.float64)
 
     def _their_inputs(self, features: np.ndarray) -> np.ndarray:
         """Our feature rows as their standardised inputs ``(N, 20)``."""

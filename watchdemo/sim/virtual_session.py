@@ -72,6 +72,8 @@ class VirtualSession:
     events: list[dict[str, Any]]
     goals_world: np.ndarray  #: (G, 3) the goals demonstrated, in order (empty for random motion)
     app_version: str = "current"  #: the app release's calibration convention, one of ``CONVENTIONS``
+    #: ``style="recorded"``: the seed authors' collection (``"A"`` or ``"B"``) whose postures and pace it has
+    collection: str | None = None
 
     def recording_metadata(self) -> dict[str, Any]:
         """The ``session`` metadata a recording of this session carries (what ``watchdemo record`` is told)."""
@@ -268,8 +270,10 @@ def make_session(
         stream_start_s = add_level_calibration(builder, rng) if level_hold else 0.0
         if calibrate and not level_hold:
             add_two_step_calibration(builder, rng)
+        collection = None
         if task == "random" and style == "recorded":
-            add_recorded_posture_motion(builder, rng, random_seconds, str(rng.choice(COLLECTIONS)))
+            collection = str(rng.choice(COLLECTIONS))
+            add_recorded_posture_motion(builder, rng, random_seconds, collection)
         elif task == "random" and style == "rhythmic":
             add_rhythmic_motion(builder, rng, random_seconds)
         elif task == "random":
@@ -320,6 +324,7 @@ def make_session(
         events=_demo_events(truth, goals),
         goals_world=goals,
         app_version=app_version,
+        collection=collection,
     )
 
 
