@@ -1,6 +1,7 @@
 """Train the pose model shipped in the package (``watchdemo/pose/default_model.pt``).
 
     .venv/bin/python experiments/train_default_pose.py [--out PATH] [--subjects N] [--styles STYLE...] [--minutes M]
+        [--lstm-hidden W] [--lstm-layers L]
 
 Virtual subjects from the ``train`` seed range (see :mod:`watchdemo.pose.synthetic`), early stopping
 on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion (in the
@@ -61,6 +62,8 @@ def main() -> None:
                         help="anneal the learning rate along a cosine to this fraction of it at the last epoch")
     parser.add_argument("--styles", nargs="+", default=list(MOTION_STYLES),
                         help="motion styles of the training subjects' natural motion (default: all of them)")
+    parser.add_argument("--lstm-hidden", type=int, default=MODEL.lstm_hidden, help="LSTM width (default: the shipped model's)")
+    parser.add_argument("--lstm-layers", type=int, default=MODEL.lstm_layers, help="LSTM layers (default: the shipped model's)")
     parser.add_argument("--results", type=Path, default=ROOT / "experiments" / "results" / "default_pose.json",
                         help="where to write the figures")
     args = parser.parse_args()
@@ -77,7 +80,8 @@ def main() -> None:
         batch_size=512,
         final_lr_fraction=args.final_lr_fraction,
     )
-    result = train_pose_model(MODEL, train, val, training)
+    architecture = dataclasses.replace(MODEL, lstm_hidden=args.lstm_hidden, lstm_layers=args.lstm_layers)
+    result = train_pose_model(architecture, train, val, training)
     metadata = {
         "name": "default",
         "trained_by": "experiments/train_default_pose.py",
@@ -99,7 +103,7 @@ def main() -> None:
     recorded = evaluate(predictor, synthetic_dataset(test_seeds, SyntheticSpec(shelf_goals=0, styles=("recorded",))), mc_samples=30)
     summary = {
         "model": str(args.out.relative_to(ROOT)) if args.out.is_relative_to(ROOT) else str(args.out),
-        "config": dataclasses.asdict(MODEL),
+        "config": dataclasses.asdict(architecture),
         "training_config": dataclasses.asdict(training),
         **metadata,
         "eval": report["overall"],
