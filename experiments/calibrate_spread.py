@@ -44,7 +44,10 @@ while on the 36 reported subjects a subject's mean spread follows their mean err
 sits) are not in one watch's signals. A perfect per-subject signal (g times each calibration
 subject's true mean error over mean g) would reach 0.593; running means from the recording's start
 of the motion check and the raw spread gave 0.507, and a causal moving average of log g at most
-0.521, so neither ships.
+0.521, so neither ships. Nor does more fitting: ``g`` fitted on 400 validation subjects instead of
+150 reaches 0.509 on the same calibration subjects (0.443 on draw 5, against 0.442 for the shipped
+fit under the same MC draw), and a one-layer MLP of 32 or 64 units fitted on them (gamma deviance,
+stopped early on 50 of them, best after its first epoch) 0.516 and 0.503 (draw 5: 0.454, 0.450).
 
 ``--write`` stores the adaptive model in the model file (metadata ``spread_model``, plain numbers),
 which inference applies to every spread, offline and streaming; ``watchdemo pose eval --json``
