@@ -68,14 +68,14 @@ def their_loss(model, data, rows: np.ndarray) -> dict[str, float]:
     squared = {mode: (model.outputs(data.features, data.sequence_start, rows, mc)[0] - truth) ** 2
                for mode, mc in (("dropout_off", 0), ("dropout_on", 1))}
     return {
-        **{f"{mode}": float(err.mean()) for mode, err in squared.items()},
+        **{mode: float(err.mean()) for mode, err in squared.items()},
         **{f"{mode}_bone_directions": float(err[:, BONE_OUTPUTS].mean()) for mode, err in squared.items()},
     }
 
 
-def score(models: dict, data: PoseDataset) -> dict:
-    """Each model's figures on the scored rows of ``data`` (the authors' with its own loss), a
-    constant guess's, and the true upper arm's mean elevation."""
+def score(models: dict, data: PoseDataset, baselines: bool = True) -> dict:
+    """Each model's figures on the scored rows of ``data`` (the authors' with its own loss) and, with
+    ``baselines``, a constant guess's and the true upper arm's mean elevation."""
     elbow_true, wrist_true = (p[data.scored] for p in data.positions())
     rows = np.flatnonzero(data.scored)
     scores = {}
@@ -84,7 +84,7 @@ def score(models: dict, data: PoseDataset) -> dict:
         scores[name] = figures(pose.elbow_mean, pose.wrist_mean, elbow_true, wrist_true)
         if name == "wearmocap-2023-12":
             scores[name]["their_loss"] = their_loss(model, data, rows)
-    if len(models) > 1:
+    if baselines:
         constant = [np.broadcast_to(p.mean(axis=0), p.shape) for p in (elbow_true, wrist_true)]
         scores["constant"] = figures(*constant, elbow_true, wrist_true)
         scores["true_upper_arm_elevation_mean_deg"] = figures(elbow_true, wrist_true, elbow_true, wrist_true)[
@@ -118,7 +118,7 @@ def main() -> None:
         if motion == "recorded":  # the authors' model was trained on collection B alone
             for collection in COLLECTIONS:
                 data = PoseDataset.concatenate([data for name, data in parts if name == collection])
-                scored = score({"wearmocap-2023-12": authors}, data)["wearmocap-2023-12"]
+                scored = score({"wearmocap-2023-12": authors}, data, baselines=False)["wearmocap-2023-12"]
                 result[motion][f"wearmocap-2023-12, collection {collection}"] = scored
         for name, entry in result[motion].items():
             if isinstance(entry, dict):
