@@ -126,14 +126,13 @@ def main() -> None:
                       f"elbow {entry['elbow_mean_cm']:.1f}); forearm {entry['forearm_direction_median_deg']:.0f} deg, "
                       f"upper arm {entry['upper_arm_direction_median_deg']:.0f} deg off; upper arm at "
                       f"{entry['upper_arm_elevation_mean_deg']:.0f} deg")
-    record = json.loads((ROOT / "watchdemo" / "pose" / "wearmocap_2023_12" / "results.json").read_text())
-    result["their_record_loss_test"] = record["Loss/test"]
+    result["their_record_loss_test"] = authors.test_loss
     for motion, name in [(m, "wearmocap-2023-12") for m in motions] + [
         ("recorded", f"wearmocap-2023-12, collection {c}") for c in COLLECTIONS
     ]:
         loss = result[motion][name]["their_loss"]
         print(f"{motion:9s} {name:31s} the authors' loss {loss['dropout_off']:.3f} (dropout on {loss['dropout_on']:.3f}; bone directions "
-              f"{loss['dropout_off_bone_directions']:.3f}) against {record['Loss/test']:.3f} on their held-out recordings")
+              f"{loss['dropout_off_bone_directions']:.3f}) against {authors.test_loss:.3f} on their held-out recordings")
     result["seconds"] = round(time.monotonic() - started, 1)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out}")

@@ -9,6 +9,7 @@ import torch
 from watchdemo.cli import main
 from watchdemo.pose.inference import PosePredictor
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
+from watchdemo.pose.wearmocap import to_their_targets
 
 torch.set_num_threads(1)
 
@@ -35,6 +36,13 @@ def test_their_model_finds_the_forearm_of_our_virtual_people(authors):
     forearm_error = _angles_deg(pose.wrist_mean - pose.elbow_mean, wrist - elbow)[data.scored]
     assert np.median(forearm_error) < 15.0
     np.testing.assert_allclose(np.linalg.norm(pose.elbow_mean, axis=1), data.upper_len, rtol=1e-5)
+    # In the units of its training loss the forearm's bone direction (outputs 0, 2, 4) is closer than
+    # its training record's error on the authors' held-out recordings (0.06 here; 3.0 against the
+    # upper arm's targets, as a convention error would put it).
+    truth = (to_their_targets(data.upper, data.lower) - authors.output_mean) / authors.output_std
+    rows = np.flatnonzero(data.scored)
+    forearm = (authors.outputs(data.features, data.sequence_start, rows)[0] - truth[rows])[:, [0, 2, 4]]
+    assert np.mean(forearm**2) < authors.test_loss and authors.test_loss == pytest.approx(0.3528, abs=1e-4)
 
 
 def test_mc_samples_spread_and_dropout_off_is_deterministic(authors):

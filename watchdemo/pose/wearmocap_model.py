@@ -55,11 +55,14 @@ class WearMoCapPredictor:
 
     window = WINDOW
 
-    def __init__(self, lstm: torch.nn.LSTM, head: torch.nn.Linear, stats: dict):
+    def __init__(self, lstm: torch.nn.LSTM, head: torch.nn.Linear, stats: dict, test_loss: float | None = None):
         self.lstm, self.head = lstm, head
         self.input_mean, self.input_std = (np.asarray(stats[key], dtype=np.float32) for key in ("xx_m", "xx_s"))
         self.output_mean, self.output_std = (np.asarray(stats[key], dtype=np.float64) for key in ("yy_m", "yy_s"))
         self.metadata = {"name": NAME, "trained_on": "the authors' motion-capture recordings (68, collection B)"}
+        #: Their training record's ``Loss/test``: the mean squared error of the standardised outputs
+        #: (:meth:`outputs`) on their held-out recordings.
+        self.test_loss = test_loss
 
     @classmethod
     def load(cls) -> WearMoCapPredictor:
@@ -81,7 +84,7 @@ class WearMoCapPredictor:
             head.load_state_dict({k[len("output_layer."):]: v for k, v in state.items() if k.startswith("output_layer.")})
         except RuntimeError as error:
             raise UserError(f"{folder / 'weights.pt'}: not the authors' watch-only model ({error})") from None
-        return cls(lstm, head, stats)
+        return cls(lstm, head, stats, record.get("Loss/test"))
 
     def features(self, fields: np.ndarray, upper_arm_m: float, lower_arm_m: float, calibration: Calibration) -> np.ndarray:
         """Feature rows of datagrams: ours, arm lengths included (see the class docstring)."""
