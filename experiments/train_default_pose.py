@@ -34,7 +34,7 @@ import torch
 
 from watchdemo.pose.evaluation import evaluate
 from watchdemo.pose.inference import PosePredictor
-from watchdemo.pose.models import PoseModelConfig
+from watchdemo.pose.models import PoseModel, PoseModelConfig
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 from watchdemo.pose.training import TrainingConfig, train_pose_model
 from watchdemo.sim.virtual_session import MOTION_STYLES
@@ -67,6 +67,9 @@ def main() -> None:
                         help="motion styles of the training subjects' natural motion (default: all of them)")
     parser.add_argument("--lstm-hidden", type=int, default=MODEL.lstm_hidden, help="LSTM width (default: the shipped model's)")
     parser.add_argument("--lstm-layers", type=int, default=MODEL.lstm_layers, help="LSTM layers (default: the shipped model's)")
+    parser.add_argument("--init", type=Path, default=None,
+                        help="go on training this model file (same architecture) instead of a new one")
+    parser.add_argument("--learning-rate", type=float, default=1e-3, help="initial learning rate")
     parser.add_argument("--results", type=Path, default=ROOT / "experiments" / "results" / "default_pose.json",
                         help="where to write the figures")
     args = parser.parse_args()
@@ -81,10 +84,12 @@ def main() -> None:
         patience=args.patience,
         max_minutes=args.minutes,
         batch_size=512,
+        learning_rate=args.learning_rate,
         final_lr_fraction=args.final_lr_fraction,
     )
     architecture = dataclasses.replace(MODEL, lstm_hidden=args.lstm_hidden, lstm_layers=args.lstm_layers)
-    result = train_pose_model(architecture, train, val, training)
+    init = None if args.init is None else PoseModel.load(args.init)[0]
+    result = train_pose_model(architecture, train, val, training, init=init)
     metadata = {
         "name": "default",
         "trained_by": "experiments/train_default_pose.py",
@@ -93,6 +98,7 @@ def main() -> None:
         "train_rows": len(train),
         "best_epoch": result.best_epoch,
         "training_seconds": round(result.seconds, 1),
+        **({} if args.init is None else {"went_on_from": str(args.init), "learning_rate": args.learning_rate}),
     }
     result.model.save(args.out, metadata)
 

@@ -68,3 +68,22 @@ def test_the_learning_rate_follows_a_cosine_down_to_its_final_fraction(data):
     np.testing.assert_allclose(rates, expected, rtol=1e-9)
     constant = train_pose_model(PoseModelConfig(), train, val, TrainingConfig(max_epochs=2, rows_per_epoch=2000), progress=False)
     assert [row["lr"] for row in constant.history] == [1e-3, 1e-3]
+
+
+def test_a_warm_start_goes_on_from_the_given_model_and_leaves_it_untouched(data):
+    train, val = data
+    first = train_pose_model(PoseModelConfig(), train, val, TrainingConfig(max_epochs=4, rows_per_epoch=40_000), progress=False)
+    before = {key: value.clone() for key, value in first.model.state_dict().items()}
+    fewer = train.select_subjects(subject_seeds("train", 4))  # other standardisation statistics than ``train``'s
+    warm = train_pose_model(
+        PoseModelConfig(), fewer, val, TrainingConfig(max_epochs=1, rows_per_epoch=5000, learning_rate=1e-4),
+        progress=False, init=first.model,
+    )
+    fresh = train_pose_model(PoseModelConfig(), fewer, val, TrainingConfig(max_epochs=1, rows_per_epoch=5000), progress=False)
+    best_first = min(row["val_loss"] for row in first.history)
+    assert warm.history[0]["val_loss"] < 1.1 * best_first < fresh.history[0]["val_loss"]
+    torch.testing.assert_close(warm.model.feature_mean, first.model.feature_mean)
+    for key, value in first.model.state_dict().items():
+        torch.testing.assert_close(value, before[key])
+    with pytest.raises(ValueError, match="not the"):
+        train_pose_model(PoseModelConfig(stateful=True), fewer, val, TrainingConfig(max_epochs=1), progress=False, init=first.model)

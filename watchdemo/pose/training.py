@@ -148,11 +148,19 @@ def train_pose_model(
     val: PoseDataset,
     config: TrainingConfig = TrainingConfig(),
     progress: bool = True,
+    init: PoseModel | None = None,
 ) -> TrainingResult:
-    """Train a new model on ``train``, early-stopping on ``val`` (see the module docstring)."""
+    """Train a model on ``train``, early-stopping on ``val`` (see the module docstring).
+
+    With ``init``, training goes on from that model's weights and keeps its standardisation
+    statistics (a warm start on more subjects); its configuration must be ``model_config``.
+    Otherwise a new model starts from random weights.
+    """
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
-    model = build_model(model_config, train)
+    if init is not None and init.config != model_config:
+        raise ValueError(f"the model to go on from is a {init.config}, not the {model_config} asked for")
+    model = build_model(model_config, train) if init is None else copy.deepcopy(init)
     sampler = ChunkSampler if model_config.stateful else WindowSampler
     train_rows = sampler(train, model_config, _standardized_targets(model, train), config)
     val_rows = sampler(val, model_config, _standardized_targets(model, val), config)
