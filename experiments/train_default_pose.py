@@ -1,7 +1,7 @@
 """Train the pose model shipped in the package (``watchdemo/pose/default_model.pt``).
 
     .venv/bin/python experiments/train_default_pose.py [--out PATH] [--subjects N] [--styles STYLE...] [--minutes M]
-        [--lstm-hidden W] [--lstm-layers L]
+        [--lstm-hidden W] [--lstm-layers L] [--init MODEL.pt --learning-rate LR]
 
 Virtual subjects from the ``train`` seed range (see :mod:`watchdemo.pose.synthetic`), early stopping
 on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion (in the
@@ -11,15 +11,25 @@ reaching style and, apart, in the recorded-postures style) and reach-and-place d
 Then ``experiments/calibrate_spread.py --styles ... --write`` fits the model's spread on validation
 subjects of the same styles.
 
-The defaults reproduce the shipped model: a 192-unit, two-layer LSTM, 400 subjects, a third in
-each motion style, 360 epochs with the learning rate annealed along a cosine to 5% (2 h 7 min here
-at one thread). It is 5-7% closer than the same recipe at 128 units (5.6, 6.3, 5.2 cm on reaching,
-recorded, rhythmic, 3.1 on demos, against 6.0, 6.8, 5.6 and 3.4; validation loss 0.184 against
-0.194); a third layer of 128 units learned no faster than two (0.220 against 0.222 after 120
-epochs). With 240 epochs at a constant rate the 128-unit model's validation loss was still falling
-(0.204 at the end, against 0.193), and it was 0.3-0.6 cm worse everywhere. The model shipped
-before those, trained on ``reaching`` alone (200 subjects), was as good on reaching and 11 cm worse
-on the recorded postures (``experiments/results/motion_styles_loso.md``).
+The shipped model is trained in two stages. The defaults are the first: a 192-unit, two-layer
+LSTM, 400 subjects, a third in each motion style, 360 epochs with the learning rate annealed along
+a cosine to 5% (2 h 7 min here at one thread; ``experiments/results/default_pose_first_stage.json``).
+The second goes on from it on twice the subjects, at a lower rate::
+
+    experiments/train_default_pose.py --init FIRST_STAGE.pt --subjects 800 --epochs 100 \
+        --learning-rate 3e-4 --final-lr-fraction 0.1
+
+(30 min at one thread). On held-out subjects (eval draw 0) the second stage takes the combined
+error from 5.6, 6.3 and 5.2 cm on reaching, recorded and rhythmic (3.1 on demos) to 5.3, 6.2 and
+4.9 (3.0), validation loss 0.176 against 0.183; the same 100 epochs on the first stage's own 400
+subjects gave 5.4, 6.3 and 5.1 (3.1), validation loss 0.182
+(``experiments/results/candidate_pose_warm400.json``), so the validation subjects chose the
+800. The first stage is 5-7% closer than the same recipe at 128 units (6.0, 6.8, 5.6 and 3.4;
+validation loss 0.194); a third layer of 128 units learned no faster than two (0.220 against
+0.222 after 120 epochs). With 240 epochs at a constant rate the 128-unit model's validation loss
+was still falling (0.204 at the end, against 0.193), and it was 0.3-0.6 cm worse everywhere. The
+model shipped before those, trained on ``reaching`` alone (200 subjects), was as good on reaching
+and 11 cm worse on the recorded postures (``experiments/results/motion_styles_loso.md``).
 """
 
 from __future__ import annotations
