@@ -7,9 +7,17 @@ memory, so its peak grows with the subjects: the seventh stage, 2,800 subjects (
 peaked at 20.8 GB on this 24 GB machine. This measures the same path on fewer subjects, the shipped
 model as the warm start and one short epoch, and reports the peak resident memory after making
 the subjects and after training, per row of training data, to scale from. On 300 subjects (3.2M
-rows): 1.48 GB after making them, 1.88 GB after training; 2.50 GB before training encoded its
-targets in chunks (``watchdemo.pose.training.TARGET_CHUNK_ROWS``). Writes
-``experiments/results/bench_training_memory.json``.
+rows): 1.08 GB after making them, 1.37 GB after training. Two changes brought it there, each
+measured on the same 300 subjects:
+
+- making the subjects grows its columns in place as each recording is made
+  (:meth:`watchdemo.pose.dataset.PoseDataset.concatenate` of a generator): 1.48 and 1.88 GB before,
+  when every recording and their concatenation were held at once;
+- training encodes its targets in chunks (``watchdemo.pose.training.TARGET_CHUNK_ROWS``): 2.50 GB
+  after training before.
+
+The interpreter, torch and the model take 0.27 GB before any subject; the rest grows with the rows.
+Writes ``experiments/results/bench_training_memory.json``.
 """
 
 from __future__ import annotations

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -59,12 +60,23 @@ class PoseDataset:
         )
 
     @classmethod
-    def concatenate(cls, parts: list[PoseDataset]) -> PoseDataset:
-        """Recordings one after another (their row offsets are fixed up)."""
-        offsets = np.cumsum([0] + [len(p) for p in parts[:-1]])
-        fields = {f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in dataclasses.fields(cls)}
-        fields["sequence_start"] = np.concatenate([p.sequence_start + o for p, o in zip(parts, offsets)])
-        return cls(**fields)
+    def concatenate(cls, parts: Iterable[PoseDataset]) -> PoseDataset:
+        """Recordings one after another (their row offsets are fixed up).
+
+        Each part is copied into columns that grow in place as it arrives (:class:`_GrowingColumn`),
+        so an iterator of parts, a generator that makes each recording in turn, holds one part
+        beside the result rather than all of them and the result at once.
+        """
+        columns = {f.name: _GrowingColumn() for f in dataclasses.fields(cls)}
+        rows = 0
+        for part in parts:
+            for name, column in columns.items():
+                values = getattr(part, name)
+                column.append(values + rows if name == "sequence_start" else values)
+            rows += len(part)
+        if rows == 0:
+            raise ValueError("no recordings to concatenate")
+        return cls(**{name: column.finish() for name, column in columns.items()})
 
     def recording_bounds(self) -> list[tuple[int, int]]:
         """Row ranges ``[start, stop)`` of the recordings, in order."""
@@ -99,3 +111,34 @@ class PoseDataset:
         """Read a file written by :meth:`save`."""
         with np.load(path) as data:
             return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls)})
+
+
+class _GrowingColumn:
+    """Rows appended to one array that grows in place.
+
+    The buffer doubles by ``ndarray.resize``, a ``realloc``, which for a large buffer on Linux moves
+    the pages to a bigger mapping instead of copying them, and whose unwritten tail takes no memory
+    until rows land in it: the rows are never held twice while the column grows.
+    """
+
+    def __init__(self) -> None:
+        self.buffer: np.ndarray | None = None
+        self.size = 0
+
+    def append(self, values: np.ndarray) -> None:
+        if self.buffer is None:
+            self.buffer = np.empty((0, *values.shape[1:]), dtype=values.dtype)
+        end = self.size + len(values)
+        if end > len(self.buffer):
+            self._resize(max(end, 2 * len(self.buffer)))
+        self.buffer[self.size : end] = values
+        self.size = end
+
+    def finish(self) -> np.ndarray:
+        """The rows appended, as one array (the buffer trimmed to them)."""
+        self._resize(self.size)
+        return self.buffer
+
+    def _resize(self, rows: int) -> None:
+        # No view of the buffer outlives a call, so nothing can see it move.
+        self.buffer.resize((rows, *self.buffer.shape[1:]), refcheck=False)

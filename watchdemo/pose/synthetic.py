@@ -134,7 +134,5 @@ def session_dataset(session: VirtualSession, subject_id: int, read_as: str | Non
 
 def synthetic_dataset(seeds: np.ndarray, spec: SyntheticSpec = SyntheticSpec(), progress: bool = True) -> PoseDataset:
     """Every recording of the subjects ``seeds``, concatenated (subject id = subject seed)."""
-    parts = []
-    for seed in tqdm(np.asarray(seeds).tolist(), desc="virtual subjects", disable=not progress):
-        parts.extend(session_dataset(s, seed) for s in subject_sessions(seed, spec))
-    return PoseDataset.concatenate(parts)
+    subjects = tqdm(np.asarray(seeds).tolist(), desc="virtual subjects", disable=not progress)
+    return PoseDataset.concatenate(session_dataset(s, seed) for seed in subjects for s in subject_sessions(seed, spec))

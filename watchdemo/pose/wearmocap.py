@@ -141,7 +141,7 @@ def import_csv_files(paths: list[str | os.PathLike]) -> PoseDataset:
             raise UserError(f"{path}: no such file or directory")
     if not files:
         raise UserError("no CSV files found in " + ", ".join(map(str, paths)))
-    return PoseDataset.concatenate([import_csv(f, subject=i) for i, f in enumerate(files)])
+    return PoseDataset.concatenate(import_csv(f, subject=i) for i, f in enumerate(files))
 
 
 def export_csv(data: PoseDataset, directory: str | os.PathLike) -> list[Path]:

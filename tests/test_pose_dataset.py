@@ -1,0 +1,43 @@
+"""Concatenating recordings: the columns grown in place hold exactly what the parts held."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from watchdemo.pose.dataset import PoseDataset
+
+
+def _recording(rng: np.random.Generator, rows: int, subject: int) -> PoseDataset:
+    return PoseDataset.from_recording(
+        rng.normal(size=(rows, 22)),
+        rng.normal(size=(rows, 3, 3)),
+        rng.normal(size=(rows, 3, 3)),
+        rng.uniform(0.27, 0.34),
+        rng.uniform(0.23, 0.28),
+        subject,
+        scored=rng.random(rows) < 0.8,
+    )
+
+
+def test_recordings_streamed_in_are_concatenated_row_for_row_with_their_offsets():
+    rng = np.random.default_rng(0)
+    # Lengths that make the columns grow many times, past and exactly onto their capacity, with an empty part.
+    parts = [_recording(rng, rows, subject) for subject, rows in enumerate([1, 7, 0, 8, 300, 1, 5000, 2])]
+    data = PoseDataset.concatenate(part for part in parts)  # a generator, as synthetic_dataset passes
+    for field in dataclasses.fields(PoseDataset):
+        expected = np.concatenate([getattr(part, field.name) for part in parts])
+        if field.name == "sequence_start":
+            offsets = np.repeat(np.cumsum([0] + [len(p) for p in parts[:-1]]), [len(p) for p in parts])
+            expected = expected + offsets
+        got = getattr(data, field.name)
+        assert got.dtype == expected.dtype, field.name
+        np.testing.assert_array_equal(got, expected, err_msg=field.name)
+    assert [stop - start for start, stop in data.recording_bounds()] == [len(p) for p in parts if len(p)]
+    again = data.select_subjects([4, 6])
+    np.testing.assert_array_equal(again.features, np.concatenate([parts[4].features, parts[6].features]))
+
+
+def test_concatenating_nothing_says_so():
+    with pytest.raises(ValueError, match="no recordings"):
+        PoseDataset.concatenate(iter([]))
