@@ -4,15 +4,16 @@
 
 A training stage (``experiments/train_default_pose.py --init ...``) holds every subject's rows in
 memory, so its peak grows with the subjects: the seventh stage, 2,800 subjects (29.7M rows),
-peaked at 20.8 GB on this 24 GB machine. This measures the same path on fewer subjects, the shipped
+peaked at 20.8 GB on this 24 GB machine, and the eighth, 3,200 subjects (33.9M rows), at 14.3 GB
+with the second change below and before the first. This measures the same path on fewer subjects, the shipped
 model as the warm start and one short epoch, and reports the peak resident memory after making
 the subjects and after training, per row of training data, to scale from. On 300 subjects (3.2M
-rows): 1.08 GB after making them, 1.37 GB after training. Two changes brought it there, each
+rows): 1.09 GB after making them, 1.41 GB after training. Two changes brought it there, each
 measured on the same 300 subjects:
 
-- making the subjects grows its columns in place as each recording is made
-  (:meth:`watchdemo.pose.dataset.PoseDataset.concatenate` of a generator): 1.48 and 1.88 GB before,
-  when every recording and their concatenation were held at once;
+- making the subjects copies each recording, as it is made, into the dataset's columns, which grow
+  a block at a time (:meth:`watchdemo.pose.dataset.PoseDataset.concatenate` of a generator): 1.48
+  and 1.88 GB before, when every recording and their concatenation were held at once;
 - training encodes its targets in chunks (``watchdemo.pose.training.TARGET_CHUNK_ROWS``): 2.50 GB
   after training before.
 

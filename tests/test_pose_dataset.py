@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from watchdemo.pose import dataset
 from watchdemo.pose.dataset import PoseDataset
 
 
@@ -20,9 +21,11 @@ def _recording(rng: np.random.Generator, rows: int, subject: int) -> PoseDataset
     )
 
 
-def test_recordings_streamed_in_are_concatenated_row_for_row_with_their_offsets():
+@pytest.mark.parametrize("block_rows", [8, 64, dataset.BLOCK_ROWS])
+def test_recordings_streamed_in_are_concatenated_row_for_row_with_their_offsets(monkeypatch, block_rows):
+    monkeypatch.setattr(dataset, "BLOCK_ROWS", block_rows)
     rng = np.random.default_rng(0)
-    # Lengths that make the columns grow many times, past and exactly onto their capacity, with an empty part.
+    # Parts within a block, onto its end (1 + 7 rows), over many blocks, and an empty one.
     parts = [_recording(rng, rows, subject) for subject, rows in enumerate([1, 7, 0, 8, 300, 1, 5000, 2])]
     data = PoseDataset.concatenate(part for part in parts)  # a generator, as synthetic_dataset passes
     for field in dataclasses.fields(PoseDataset):

@@ -63,7 +63,7 @@ class PoseDataset:
     def concatenate(cls, parts: Iterable[PoseDataset]) -> PoseDataset:
         """Recordings one after another (their row offsets are fixed up).
 
-        Each part is copied into columns that grow in place as it arrives (:class:`_GrowingColumn`),
+        Each part is copied into columns that grow block by block as it arrives (:class:`_GrowingColumn`),
         so an iterator of parts, a generator that makes each recording in turn, holds one part
         beside the result rather than all of them and the result at once.
         """
@@ -113,32 +113,42 @@ class PoseDataset:
             return cls(**{f.name: data[f.name] for f in dataclasses.fields(cls)})
 
 
-class _GrowingColumn:
-    """Rows appended to one array that grows in place.
+#: Rows per block of a column being concatenated (:class:`_GrowingColumn`).
+BLOCK_ROWS = 1 << 20
 
-    The buffer doubles by ``ndarray.resize``, a ``realloc``, which for a large buffer on Linux moves
-    the pages to a bigger mapping instead of copying them, and whose unwritten tail takes no memory
-    until rows land in it: the rows are never held twice while the column grows.
+
+class _GrowingColumn:
+    """Rows appended to one column, a block at a time.
+
+    Each block of :data:`BLOCK_ROWS` rows is allocated empty, so the system commits its pages only as
+    rows land in them, and :meth:`finish` copies the blocks into the whole column one by one, freeing
+    each as it goes: the rows are held once, and one block twice, while the column grows and while it
+    is joined. (A buffer doubled by ``ndarray.resize`` would not do: numpy zero-fills what it adds,
+    which commits the whole doubled buffer; at 3,200 virtual subjects it held 12.4 GB, twice the rows.)
     """
 
     def __init__(self) -> None:
-        self.buffer: np.ndarray | None = None
+        self.blocks: list[np.ndarray] = []
         self.size = 0
 
     def append(self, values: np.ndarray) -> None:
-        if self.buffer is None:
-            self.buffer = np.empty((0, *values.shape[1:]), dtype=values.dtype)
-        end = self.size + len(values)
-        if end > len(self.buffer):
-            self._resize(max(end, 2 * len(self.buffer)))
-        self.buffer[self.size : end] = values
-        self.size = end
+        done = 0
+        while done < len(values):
+            if self.size == len(self.blocks) * BLOCK_ROWS:
+                self.blocks.append(np.empty((BLOCK_ROWS, *values.shape[1:]), dtype=values.dtype))
+            at = self.size - (len(self.blocks) - 1) * BLOCK_ROWS
+            count = min(BLOCK_ROWS - at, len(values) - done)
+            self.blocks[-1][at : at + count] = values[done : done + count]
+            done += count
+            self.size += count
 
     def finish(self) -> np.ndarray:
-        """The rows appended, as one array (the buffer trimmed to them)."""
-        self._resize(self.size)
-        return self.buffer
-
-    def _resize(self, rows: int) -> None:
-        # No view of the buffer outlives a call, so nothing can see it move.
-        self.buffer.resize((rows, *self.buffer.shape[1:]), refcheck=False)
+        """The rows appended, as one array (the blocks are released as they are copied into it)."""
+        first = self.blocks[0]
+        column = np.empty((self.size, *first.shape[1:]), dtype=first.dtype)
+        blocks, self.blocks = self.blocks, []
+        for k in range(len(blocks)):
+            block, blocks[k] = blocks[k], None
+            rows = slice(k * BLOCK_ROWS, min((k + 1) * BLOCK_ROWS, self.size))
+            column[rows] = block[: rows.stop - rows.start]
+        return column
