@@ -39,9 +39,9 @@ computes):
   91%, correlation 0.45 (0.40 with the first inputs alone, same subjects). These choices were made
   on a 128-unit model shipped before. The same inputs, refitted for each training stage of the
   192-unit model shipped since (its 192 numbers of state), reach 0.50-0.53 on the calibration subjects and,
-  on draw 5, 90% regions of 89-90%, 50% regions of 58-61% and correlations of 0.46-0.49
-  (``experiments/results/pose_stages.md``); for the shipped model, its seventh stage, 0.519 and, on
-  draw 5, 90%, 60% and 0.49 (NLL -6.34).
+  on draw 5, 90% regions of 89-90%, 50% regions of 58-61% and correlations of 0.46-0.50
+  (``experiments/results/pose_stages.md``); for the shipped model, its eighth stage, 0.521 and, on
+  draw 5, 90%, 61% and 0.496 (NLL -6.37).
 
 Much of what remains is per subject: each subject's mean error alone correlates 0.38 with the error,
 while on the 36 reported subjects a subject's mean spread follows their mean error with only 0.25
@@ -53,6 +53,12 @@ of the motion check and the raw spread gave 0.507, and a causal moving average o
 150 reaches 0.509 on the same calibration subjects (0.443 on draw 5, against 0.442 for the shipped
 fit under the same MC draw), and a one-layer MLP of 32 or 64 units fitted on them (gamma deviance,
 stopped early on 50 of them, best after its first epoch) 0.516 and 0.503 (draw 5: 0.454, 0.450).
+Nor does the barometer: how far the estimated wrist's change of height over 0.5-3 s departs from
+the pressure's (both smoothed alike; as logarithms, and their 5 s averages) correlates 0.04 with
+the wrist error, and ``g`` given it reaches 0.534 against 0.539 without (seventh stage, one MC draw
+of all 200 validation subjects; ad hoc). Of the virtual people's own traits, none tells much of a
+person's mean error: their habitual elbow height the most (Pearson 0.26 over those 200 people),
+then the upper arm's length (0.21), which ``g`` has.
 
 ``--write`` stores the adaptive model in the model file (metadata ``spread_model``, plain numbers),
 which inference applies to every spread, offline and streaming; ``watchdemo pose eval --json``

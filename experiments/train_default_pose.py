@@ -11,22 +11,23 @@ reaching style and, apart, in the recorded-postures style) and reach-and-place d
 Then ``experiments/calibrate_spread.py --styles ... --write`` fits the model's spread on validation
 subjects of the same styles.
 
-The shipped model is trained in seven stages. The defaults are the first: a 192-unit, two-layer
+The shipped model is trained in eight stages. The defaults are the first: a 192-unit, two-layer
 LSTM, 400 subjects, a third in each motion style, 360 epochs with the learning rate annealed along
 a cosine to 5% (2 h 7 min here at one thread; ``experiments/results/default_pose_first_stage.json``).
-Each later stage goes on from the one before on 400 more subjects (800, 1,200, ... 2,800), at a
+Each later stage goes on from the one before on 400 more subjects (800, 1,200, ... 3,200), at a
 lower rate::
 
     experiments/train_default_pose.py --init PREVIOUS_STAGE.pt --subjects N --epochs 100 \
         --learning-rate 3e-4 --final-lr-fraction 0.1
 
-(15-30 min each at one thread, and 5-16 min to make the subjects). The seventh stage peaked at
-20.8 GB, one run at a time on a 24 GB machine. Training now encodes its targets a million rows at a
-time (:data:`watchdemo.pose.training.TARGET_CHUNK_ROWS`), which took 61% off what training adds to
-the subjects' memory in a 300-subject warm start (1.02 GB to 0.40). Scaled up, a stage on 2,800
-subjects should need about 15 GB, so 3,200 should fit; that is not measured yet. On held-out
+(15-30 min each at one thread, and 5-21 min to make the subjects). The seventh stage (2,800
+subjects) peaked at 20.8 GB of this 24 GB machine; the eighth (3,200, 33.9M rows) at 14.3 GB, since
+training encodes its targets a million rows at a time
+(:data:`watchdemo.pose.training.TARGET_CHUNK_ROWS`). Making the subjects has since stopped holding
+them twice (``experiments/bench_training_memory.py``: 27% off a 300-subject stage's peak), which
+no full-size stage has measured yet. On held-out
 subjects (eval draw 0) the combined error on reaching, recorded and demos goes from 5.6, 6.3 and
-3.1 cm (first stage, validation loss 0.183) to 4.6, 5.5 and 2.5 (seventh, 0.163);
+3.1 cm (first stage, validation loss 0.183) to 4.5, 5.4 and 2.5 (eighth, 0.161);
 every stage's training record is ``experiments/results/default_pose_*_stage.json`` (the shipped
 one's ``default_pose.json``) and ``experiments/results/pose_stages.md`` compares them all.
 The validation subjects chose each step: the same 100 epochs on the first stage's own

@@ -24,9 +24,9 @@ leave the workspace slides along its wall instead (as a mouse pointer does at th
 move back comes back at once, where a hold would wait for the person to undo all of it); where the
 moved wrist and the estimate part by more than :data:`REANCHOR_M`, the moves start again from the
 estimate. The estimate's own moves err by about a guiding move's size, dead reckoning's by a
-quarter of it (5.7 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``), and with
-them 19 of the intervention's 20 virtual people place their cube, 1.2 cm from the square's centre
-in 20 s, where following places 6 of 20 do, 2.6 cm off in 45 s (``experiments/intervention.py``).
+quarter of it (4.8 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``), and with
+them all 20 of the intervention's virtual people place their cube, 1.1 cm from the square's centre
+in 21 s, where following places 9 of 20 do, 3.6 cm off in 43 s (``experiments/intervention.py``).
 ``follow="places"`` follows the estimate itself, as the seed paper does.
 
 What is geometrically safe (the table, the tray) and how fast the tool may move is the scene's
@@ -47,7 +47,7 @@ from watchdemo.core.placement import Placement
 STALL_S = 0.2
 #: Wider wrist spreads (RMS distance of the MC samples from their mean) are not followed. The
 #: shipped model's adaptive spread (:mod:`watchdemo.pose.spread`) on natural motion, streamed with
-#: 150 samples: median 6.4 cm, 90th percentile 8.2 cm, 99th 10.2 cm, widest 15.8 cm (the natural
+#: 150 samples: median 6.3 cm, 90th percentile 8.2 cm, 99th 9.9 cm, widest 16.0 cm (the natural
 #: motion of a 60 s virtual session, seed 11), so 25 cm holds the robot only for estimates far less
 #: sure than these.
 MAX_SPREAD_M = 0.25

@@ -124,7 +124,8 @@ class _GrowingColumn:
     rows land in them, and :meth:`finish` copies the blocks into the whole column one by one, freeing
     each as it goes: the rows are held once, and one block twice, while the column grows and while it
     is joined. (A buffer doubled by ``ndarray.resize`` would not do: numpy zero-fills what it adds,
-    which commits the whole doubled buffer; at 3,200 virtual subjects it held 12.4 GB, twice the rows.)
+    which commits the whole doubled buffer; at 3,200 virtual subjects it held 12.4 GB, twice the rows:
+    ``experiments/results/bench_training_memory_3200_resize.json``.)
     """
 
     def __init__(self) -> None:
