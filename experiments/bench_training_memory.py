@@ -5,7 +5,9 @@
 A training stage (``experiments/train_default_pose.py --init ...``) holds every subject's rows in
 memory, so its peak grows with the subjects: the seventh stage, 2,800 subjects (29.7M rows),
 peaked at 20.8 GB on this 24 GB machine, and the eighth, 3,200 subjects (33.9M rows), at 14.3 GB
-with the second change below and before the first. This measures the same path on fewer subjects, the shipped
+with the second change below and before the first; with both, this benchmark on those 3,200
+subjects peaks at 7.26 GB after making them and 9.88 GB after training
+(``experiments/results/bench_training_memory_3200.json``). This measures the same path on fewer subjects, the shipped
 model as the warm start and one short epoch, and reports the peak resident memory after making
 the subjects and after training, per row of training data, to scale from. On 300 subjects (3.2M
 rows): 1.09 GB after making them, 1.41 GB after training. Two changes brought it there, each

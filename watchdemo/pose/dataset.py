@@ -145,8 +145,7 @@ class _GrowingColumn:
 
     def finish(self) -> np.ndarray:
         """The rows appended, as one array (the blocks are released as they are copied into it)."""
-        first = self.blocks[0]
-        column = np.empty((self.size, *first.shape[1:]), dtype=first.dtype)
+        column = np.empty((self.size, *self.blocks[0].shape[1:]), dtype=self.blocks[0].dtype)
         blocks, self.blocks = self.blocks, []
         for k in range(len(blocks)):
             block, blocks[k] = blocks[k], None
