@@ -1,16 +1,15 @@
 """Peak memory of a pose training stage: making its subjects, then a short warm start on them.
 
-    .venv/bin/python experiments/bench_training_memory.py [--subjects 300]
+    .venv/bin/python experiments/bench_training_memory.py [--subjects 300] [--out PATH]
 
 A training stage (``experiments/train_default_pose.py --init ...``) holds every subject's rows in
 memory, so its peak grows with the subjects: the seventh stage, 2,800 subjects (29.7M rows),
-peaked at 20.8 GB on this 24 GB machine, and the eighth, 3,200 subjects (33.9M rows), at 14.3 GB
-with the second change below and before the first; with both, this benchmark on those 3,200
-subjects peaks at 7.26 GB after making them and 9.88 GB after training
-(``experiments/results/bench_training_memory_3200.json``). This measures the same path on fewer subjects, the shipped
-model as the warm start and one short epoch, and reports the peak resident memory after making
-the subjects and after training, per row of training data, to scale from. On 300 subjects (3.2M
-rows): 1.09 GB after making them, 1.41 GB after training. Two changes brought it there, each
+peaked at 20.8 GB on this 24 GB machine, and the eighth, 3,200 subjects (33.9M rows), at 14.3 GB,
+with the second change below and before the first. This measures the same path, the shipped model
+as the warm start and one short epoch, and reports the peak resident memory after making the
+subjects and after training, and per row of training data. On 300 subjects (3.2M rows): 1.09 GB
+after making them, 1.41 GB after training; on the eighth stage's 3,200, 7.26 GB and 9.88 GB
+(``--out experiments/results/bench_training_memory_3200.json``). Two changes brought it there, each
 measured on the same 300 subjects:
 
 - making the subjects copies each recording, as it is made, into the dataset's columns, which grow
@@ -20,7 +19,7 @@ measured on the same 300 subjects:
   after training before.
 
 The interpreter, torch and the model take 0.27 GB before any subject; the rest grows with the rows.
-Writes ``experiments/results/bench_training_memory.json``.
+Writes ``experiments/results/bench_training_memory.json`` unless ``--out`` names another file.
 """
 
 from __future__ import annotations
@@ -48,6 +47,7 @@ def peak_gb() -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--subjects", type=int, default=300, help="training subjects to make")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="where to write the figures")
     args = parser.parse_args()
     torch.set_num_threads(1)
     spec = SyntheticSpec(shelf_goals=6, styles=("reaching", "recorded", "rhythmic"))
@@ -60,7 +60,8 @@ def main() -> None:
     trained = peak_gb()
     rows = len(train)
     report = {
-        "command": f"experiments/bench_training_memory.py --subjects {args.subjects}",
+        "command": f"experiments/bench_training_memory.py --subjects {args.subjects}"
+        + ("" if args.out == RESULTS else f" --out {args.out}"),
         "subjects": args.subjects,
         "rows": rows,
         "peak_after_making_gb": round(made, 3),
@@ -68,9 +69,9 @@ def main() -> None:
         "added_by_training_bytes_per_row": round((trained - made) * 1e9 / rows, 1),
         "peak_bytes_per_row": round(trained * 1e9 / rows, 1),
     }
-    RESULTS.write_text(json.dumps(report, indent=1) + "\n")
+    args.out.write_text(json.dumps(report, indent=1) + "\n")
     print(f"{rows} rows: peak {made:.2f} GB after making the subjects, {trained:.2f} GB after training "
-          f"({report['peak_bytes_per_row']:.0f} bytes per row); wrote {RESULTS}")
+          f"({report['peak_bytes_per_row']:.0f} bytes per row); wrote {args.out}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Concatenating recordings: the columns grown in place hold exactly what the parts held."""
+"""Concatenating recordings: the columns grown block by block hold exactly what the parts held."""
 
 import dataclasses
 
