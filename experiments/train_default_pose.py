@@ -57,8 +57,6 @@ from watchdemo.pose.inference import PosePredictor
 from watchdemo.pose.models import PoseModel, PoseModelConfig
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 from watchdemo.pose.training import TrainingConfig, train_pose_model
-from watchdemo.sim.virtual_session import MOTION_STYLES
-
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The shipped model's architecture: a stateful LSTM, carried along the whole recording (one step
@@ -67,6 +65,9 @@ ROOT = Path(__file__).resolve().parents[1]
 MODEL = PoseModelConfig(
     arch="lstm", target="sixd", stateful=True, lstm_hidden=192, lstm_layers=2, head_hidden=128, head_layers=2
 )
+#: The shipped model's motion styles. Not ``uniform``: at equal subjects it trades accuracy on the
+#: styles trained on for accuracy on one left out (``experiments/results/motion_styles_loso.md``).
+STYLES = ("reaching", "recorded", "rhythmic")
 
 
 def main() -> None:
@@ -83,8 +84,9 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--final-lr-fraction", type=float, default=0.05,
                         help="anneal the learning rate along a cosine to this fraction of it at the last epoch")
-    parser.add_argument("--styles", nargs="+", default=list(MOTION_STYLES),
-                        help="motion styles of the training subjects' natural motion (default: all of them)")
+    parser.add_argument("--styles", nargs="+", default=list(STYLES),
+                        help="motion styles of the training subjects' natural motion (default: the shipped model's, "
+                             "%(default)s)")
     parser.add_argument("--lstm-hidden", type=int, default=MODEL.lstm_hidden, help="LSTM width (default: the shipped model's)")
     parser.add_argument("--lstm-layers", type=int, default=MODEL.lstm_layers, help="LSTM layers (default: the shipped model's)")
     parser.add_argument("--init", type=Path, default=None,

@@ -133,3 +133,16 @@ def test_a_rhythm_that_would_swing_the_hand_through_the_body_does_not_fit():
     assert _fits(across_the_chest, np.radians([2.0, 2.0, 0.0, 2.0, 0.0]), lengths)
     assert not _fits(across_the_chest, np.radians([0.0, 0.0, 0.0, 30.0, 0.0]), lengths)  # into the chest
     assert not _fits(across_the_chest, np.radians([45.0, 0.0, 0.0, 0.0, 0.0]), lengths)  # past the azimuth limit
+
+
+def test_uniform_style_ranges_over_the_joints_without_a_posture_rule():
+    """The ``uniform`` style draws every joint on its own within its limits: its upper arm goes from
+    hanging to overhead (elevation spread three times the reaching style's; measured 48 against 15
+    degrees) and its hand stays out of the body (checking only each move's ends, this session's hand
+    is in the body for 82 datagrams)."""
+    uniform = make_session(task="random", seconds=60, seed=3, style="uniform")
+    reaching = make_session(task="random", seconds=60, seed=3)
+    moving = lambda s: s.truth["phase"] == 7  # noqa: E731
+    spread = lambda s: upper_arm_elevation_deg(s.truth["elbow"][moving(s)]).std()  # noqa: E731
+    assert spread(uniform) > 2.5 * spread(reaching)
+    assert not inside_body(uniform.truth["wrist"]).any()

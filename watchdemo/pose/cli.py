@@ -71,8 +71,9 @@ def _data_options(parser: argparse.ArgumentParser, subjects: int, what: str) -> 
                        help="seconds of natural random motion per virtual subject (default: %(default)s)")
     group.add_argument("--styles", nargs="+", default=["reaching"], metavar="STYLE",
                        help="how the virtual subjects move: reaching (the hand to places), recorded (postures drawn like "
-                            "the seed authors' recorded people), rhythmic (waving, wiping, stirring, hammering), or "
-                            "several, the subjects split evenly (default: reaching)")
+                            "the seed authors' recorded people), rhythmic (waving, wiping, stirring, hammering), uniform "
+                            "(postures drawn uniformly over the joints' range), or several, the subjects split evenly "
+                            "(default: reaching)")
 
 
 def _synthetic_spec(args: argparse.Namespace, shelf_goals: int) -> SyntheticSpec:

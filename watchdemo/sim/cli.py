@@ -79,8 +79,9 @@ def _register_watch(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the simulated person and motion (default: %(default)s)")
     parser.add_argument("--style", default="reaching",
                         help="how the random motion goes: the hand to places (reaching), postures drawn like the seed "
-                             "authors' recorded people (recorded), or rhythmic bouts of waving, wiping, stirring and "
-                             "hammering (rhythmic) (default: %(default)s)")
+                             "authors' recorded people (recorded), rhythmic bouts of waving, wiping, stirring and "
+                             "hammering (rhythmic), or postures drawn uniformly over the joints' range (uniform) "
+                             "(default: %(default)s)")
     parser.add_argument("--wrist", choices=("left", "right"), default="left",
                         help="the wrist the simulated person wears the watch on (default: %(default)s; the pose "
                              "model refuses the right)")

@@ -28,6 +28,7 @@ from watchdemo.record.protocol import (
     IMU_INDEX,
     watch_time_s,
 )
+from watchdemo.sim.joint_space import add_uniform_posture_motion
 from watchdemo.sim.postures import COLLECTIONS, add_recorded_posture_motion
 from watchdemo.sim.rhythms import add_rhythmic_motion
 from watchdemo.sim.sensors import (
@@ -55,7 +56,7 @@ from watchdemo.sim.virtual_human import (
 #: every first hold; a person at the edge of its gravity threshold needs another).
 MAX_LEVEL_ATTEMPTS = 10
 #: How a virtual person's natural motion can go (see :func:`make_session`).
-MOTION_STYLES = ("reaching", "recorded", "rhythmic")
+MOTION_STYLES = ("reaching", "recorded", "rhythmic", "uniform")
 #: Phase codes of ``truth["phase"]``, by name.
 PHASES = {phase.name.lower(): int(phase) for phase in Phase}
 
@@ -244,7 +245,9 @@ def make_session(
             hand to places with the arm following posture rules; ``"recorded"``, postures drawn like
             those of the people the seed authors recorded (:mod:`watchdemo.sim.postures`; each
             session takes one of their two collections); ``"rhythmic"``, reaches to working places
-            and rhythmic bouts there (waving, wiping, stirring, hammering: :mod:`watchdemo.sim.rhythms`).
+            and rhythmic bouts there (waving, wiping, stirring, hammering: :mod:`watchdemo.sim.rhythms`);
+            ``"uniform"``, postures drawn uniformly over the joints' range, with no posture rule
+            (:mod:`watchdemo.sim.joint_space`).
     """
     if wrist not in (None, "left", "right"):
         raise ValueError(f"wrist must be 'left' or 'right', got {wrist!r}")
@@ -276,6 +279,8 @@ def make_session(
             add_recorded_posture_motion(builder, rng, random_seconds, collection)
         elif task == "random" and style == "rhythmic":
             add_rhythmic_motion(builder, rng, random_seconds)
+        elif task == "random" and style == "uniform":
+            add_uniform_posture_motion(builder, rng, random_seconds)
         elif task == "random":
             add_random_motion(builder, rng, random_seconds, functional_share)
         else:
