@@ -65,8 +65,8 @@ ROOT = Path(__file__).resolve().parents[1]
 MODEL = PoseModelConfig(
     arch="lstm", target="sixd", stateful=True, lstm_hidden=192, lstm_layers=2, head_hidden=128, head_layers=2
 )
-#: The shipped model's motion styles. Not ``uniform``: at equal subjects it trades accuracy on the
-#: styles trained on for accuracy on one left out (``experiments/results/motion_styles_loso.md``).
+#: The shipped model's motion styles. Not ``uniform``: in a mixture it cost 0.9 cm on ``reaching``
+#: and helped on only one of two styles left out (``experiments/results/loso_uniform_style.md``).
 STYLES = ("reaching", "recorded", "rhythmic")
 
 
