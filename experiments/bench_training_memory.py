@@ -7,16 +7,20 @@ memory, so its peak grows with the subjects: the seventh stage, 2,800 subjects (
 peaked at 20.8 GB on this 24 GB machine, and the eighth, 3,200 subjects (33.9M rows), at 14.3 GB,
 with the second change below and before the first. This measures the same path, the shipped model
 as the warm start and one short epoch, and reports the peak resident memory after making the
-subjects and after training, and per row of training data. On 300 subjects (3.2M rows): 1.09 GB
-after making them, 1.41 GB after training; on the eighth stage's 3,200, 7.26 GB and 9.88 GB
-(``--out experiments/results/bench_training_memory_3200.json``). Two changes brought it there, each
-measured on the same 300 subjects:
+subjects and after training, and per row of training data. On 300 subjects (3.2M rows): 1.01 GB
+after making them, 1.31 GB after training; on the eighth stage's 3,200, 7.22 GB and 8.57 GB
+(``--out experiments/results/bench_training_memory_3200.json``). Three changes brought it there,
+each measured on the same 300 subjects:
 
 - making the subjects copies each recording, as it is made, into the dataset's columns, which grow
   a block at a time (:meth:`watchdemo.pose.dataset.PoseDataset.concatenate` of a generator): 1.48
   and 1.88 GB before, when every recording and their concatenation were held at once;
 - training encodes its targets in chunks (``watchdemo.pose.training.TARGET_CHUNK_ROWS``): 2.50 GB
-  after training before.
+  after training before;
+- it writes the chunks, a quarter of a million rows each, into one array: 1.41 GB after training
+  when it joined chunks of a million rows (in the same session; 1.44 GB writing chunks that size
+  into one array, whose encoding then sets the peak). On 3,200 subjects joining them peaked at
+  9.88 GB (``bench_training_memory_3200_joined_targets.json``).
 
 The interpreter, torch and the model take 0.27 GB before any subject; the rest grows with the rows.
 Writes ``experiments/results/bench_training_memory.json`` unless ``--out`` names another file.

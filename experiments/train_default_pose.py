@@ -22,10 +22,10 @@ lower rate::
 
 (15-30 min each at one thread, and 5-21 min to make the subjects). The seventh stage (2,800
 subjects) peaked at 20.8 GB of this 24 GB machine; the eighth (3,200, 33.9M rows) at 14.3 GB, since
-training encodes its targets a million rows at a time
-(:data:`watchdemo.pose.training.TARGET_CHUNK_ROWS`). Making the subjects has since stopped holding
-them twice: ``experiments/bench_training_memory.py --subjects 3200`` (the same subjects, one short
-epoch) peaks at 9.88 GB. On held-out
+training encodes its targets in chunks
+(:data:`watchdemo.pose.training.TARGET_CHUNK_ROWS`). Making the subjects and encoding the targets
+have since stopped holding them twice: ``experiments/bench_training_memory.py --subjects 3200``
+(the same subjects, one short epoch) peaks at 8.57 GB. On held-out
 subjects (eval draw 0) the combined error on reaching, recorded and demos goes from 5.6, 6.3 and
 3.1 cm (first stage, validation loss 0.183) to 4.5, 5.4 and 2.5 (eighth, 0.161);
 every stage's training record is ``experiments/results/default_pose_*_stage.json`` (the shipped

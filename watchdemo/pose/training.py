@@ -206,9 +206,10 @@ def train_pose_model(
 
 
 #: Rows whose targets are encoded at once, so that the float64 rotations of a whole training set are
-#: never in memory together: a 300-subject warm start adds 0.40 GB to the subjects' memory this way,
-#: 1.02 GB encoding them all at once (``experiments/bench_training_memory.py``).
-TARGET_CHUNK_ROWS = 1_000_000
+#: never in memory together (``experiments/bench_training_memory.py``): a 300-subject warm start
+#: peaks at 1.31 GB this way, 1.41 GB joining chunks of a million rows, 2.50 GB encoding all at once;
+#: 3,200 subjects at 8.57 GB, 9.88 GB joining chunks.
+TARGET_CHUNK_ROWS = 250_000
 
 
 def _standardized_targets(model: PoseModel, data: PoseDataset) -> np.ndarray:
@@ -219,12 +220,16 @@ def _standardized_targets(model: PoseModel, data: PoseDataset) -> np.ndarray:
 
 
 def _targets(config: PoseModelConfig, data: PoseDataset) -> np.ndarray:
-    """Every row's training target ``(N, size)``, float32, encoded :data:`TARGET_CHUNK_ROWS` rows at a time."""
-    chunks = [slice(first, first + TARGET_CHUNK_ROWS) for first in range(0, max(len(data), 1), TARGET_CHUNK_ROWS)]
-    return np.concatenate([
-        encode_targets(
+    """Every row's training target ``(N, size)``, float32, encoded :data:`TARGET_CHUNK_ROWS` rows at a time
+    into one array (joining the chunks instead would hold every target twice for a moment)."""
+    values = None
+    for start in range(0, max(len(data), 1), TARGET_CHUNK_ROWS):
+        rows = slice(start, start + TARGET_CHUNK_ROWS)
+        chunk = encode_targets(
             config.target, data.upper[rows].astype(np.float64), data.lower[rows].astype(np.float64),
             data.upper_len[rows], data.lower_len[rows],
         )
-        for rows in chunks
-    ])
+        if values is None:
+            values = np.empty((len(data), chunk.shape[1]), dtype=chunk.dtype)
+        values[start : start + len(chunk)] = chunk
+    return values
