@@ -56,7 +56,9 @@ stopped early on 50 of them, best after its first epoch) 0.516 and 0.503 (draw 5
 Nor does the barometer: how far the estimated wrist's change of height over 0.5-3 s departs from
 the pressure's (both smoothed alike; as logarithms, and their 5 s averages) correlates 0.04 with
 the wrist error, and ``g`` given it reaches 0.534 against 0.539 without (seventh stage, one MC draw
-of all 200 validation subjects; ad hoc). Of the virtual people's own traits, none tells much of a
+of all 200 validation subjects; ad hoc). Nor does fitting ``g`` by least squares (log link; the
+loss that Pearson's correlation rewards) instead of the gamma deviance: 0.542 against 0.539 on
+the same draw. Of the virtual people's own traits, none tells much of a
 person's mean error: their habitual elbow height the most (Pearson 0.26 over those 200 people),
 then the upper arm's length (0.21), which ``g`` has.
 
