@@ -54,11 +54,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=RESULTS, help="where to write the figures")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    spec = SyntheticSpec(shelf_goals=6, styles=("reaching", "recorded", "rhythmic"))
+    init, metadata = PoseModel.load(ROOT / "watchdemo" / "pose" / "default_model.pt")
+    spec = SyntheticSpec(shelf_goals=6, styles=tuple(metadata["train_styles"]))  # the shipped model's subjects
     train = synthetic_dataset(subject_seeds("train", args.subjects), spec)
     val = synthetic_dataset(subject_seeds("val", 20), spec, progress=False)
     made = peak_gb()
-    init, _ = PoseModel.load(ROOT / "watchdemo" / "pose" / "default_model.pt")
     training = TrainingConfig(max_epochs=1, rows_per_epoch=20_000, batch_size=512)
     train_pose_model(init.config, train, val, training, progress=False, init=init)
     trained = peak_gb()

@@ -57,6 +57,7 @@ from watchdemo.pose.inference import PosePredictor
 from watchdemo.pose.models import PoseModel, PoseModelConfig
 from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 from watchdemo.pose.training import TrainingConfig, train_pose_model
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The shipped model's architecture: a stateful LSTM, carried along the whole recording (one step

@@ -21,8 +21,9 @@ import numpy as np
 from watchdemo.core.kinematics import JOINT_LIMITS, arm_positions, joint_rotations
 from watchdemo.sim.virtual_human import MotionBuilder, Phase, inside_body, maybe_pause, reach_seconds
 
-#: Points along a move's joint-space path checked against the body (with 9, an overhead move could
-#: pass through the head between two of them: 7 of 12 sessions did).
+#: Points along a move's joint-space path checked against the body. With 9, an overhead move could
+#: pass through the head between two of them (9 of 12 60 s sessions, seeds 0-11, did); with 33, two
+#: of those sessions still graze the top of the head for one datagram, by the joints' postural sway.
 _PATH_CHECKS = 33
 
 
