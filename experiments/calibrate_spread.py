@@ -75,6 +75,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -127,6 +128,7 @@ def main() -> None:
                         help="eval draw reported on (draw 4 was looked at while the difficulty inputs were chosen)")
     parser.add_argument("--styles", nargs="+", default=["reaching"],
                         help="motion styles of the validation and eval subjects: those the model was trained on")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes that make the virtual subjects")
     parser.add_argument("--write", action="store_true", help="store the adaptive spread in the model file")
     parser.add_argument("--out", type=Path, default=ROOT / "experiments" / "results" / "calibrate_spread.json")
     args = parser.parse_args()
@@ -138,7 +140,7 @@ def main() -> None:
     spec = SyntheticSpec(random_seconds=60, shelf_goals=6, styles=tuple(args.styles))
     seeds = subject_seeds("val", args.fit_subjects + args.calibration_subjects)
     fit_seeds, calibration_seeds = seeds[: args.fit_subjects], seeds[args.fit_subjects :]
-    val = synthetic_dataset(seeds, spec, progress=False)
+    val = synthetic_dataset(seeds, spec, progress=False, workers=args.workers)
     fit_set, calibration_set = val.select_subjects(fit_seeds), val.select_subjects(calibration_seeds)
     names = difficulty_feature_names(model.config.trunk_width)
     difficulty = fit_difficulty(*difficulty_data(raw, fit_set, args.mc_samples), names)
@@ -148,7 +150,7 @@ def main() -> None:
     scalar = SpreadModel(conformal_scale(wrist_z2(raw, calibration_set, args.mc_samples)))
     adaptive = SpreadModel(conformal_scale(wrist_z2(unit, calibration_set, args.mc_samples)), difficulty)
     test_seeds = subject_seeds("eval", args.subjects, seed=args.eval_draw)
-    test = synthetic_dataset(test_seeds, spec, progress=False)
+    test = synthetic_dataset(test_seeds, spec, progress=False, workers=args.workers)
     result = {
         "command": f"experiments/calibrate_spread.py --fit-subjects {args.fit_subjects} --calibration-subjects "
         f"{args.calibration_subjects} --subjects {args.subjects} --eval-draw {args.eval_draw} "

@@ -55,6 +55,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import time
 from pathlib import Path
 
@@ -91,6 +92,8 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=None, help="optional time budget (makes the result depend on the CPU)")
     parser.add_argument("--rows-per-epoch", type=int, default=200_000)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="processes that make the virtual subjects before training (default: one per core)")
     parser.add_argument("--final-lr-fraction", type=float, default=0.05,
                         help="anneal the learning rate along a cosine to this fraction of it at the last epoch")
     parser.add_argument("--styles", nargs="+", default=list(STYLES),
@@ -111,8 +114,8 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     spec = SyntheticSpec(shelf_goals=args.shelf_goals, styles=tuple(args.styles))
-    train = synthetic_dataset(subject_seeds("train", args.subjects), spec)
-    val = synthetic_dataset(subject_seeds("val", args.val_subjects), spec)
+    train = synthetic_dataset(subject_seeds("train", args.subjects), spec, workers=args.workers)
+    val = synthetic_dataset(subject_seeds("val", args.val_subjects), spec, workers=args.workers)
     training = TrainingConfig(
         rows_per_epoch=args.rows_per_epoch,
         max_epochs=args.epochs,
@@ -143,12 +146,16 @@ def main() -> None:
 
     predictor = PosePredictor.load(args.out)
     test_seeds = subject_seeds("eval", args.eval_subjects, seed=0)
-    test = synthetic_dataset(test_seeds, SyntheticSpec(shelf_goals=0))
+    tests = {name: synthetic_dataset(test_seeds, spec, workers=args.workers) for name, spec in (
+        ("reaching", SyntheticSpec(shelf_goals=0)),
+        ("demos", SyntheticSpec(random_seconds=0, shelf_goals=6)),
+        ("recorded", SyntheticSpec(shelf_goals=0, styles=("recorded",))),
+    )}
     started = time.monotonic()
-    report = evaluate(predictor, test, mc_samples=30)
+    report = evaluate(predictor, tests["reaching"], mc_samples=30)
     eval_seconds = time.monotonic() - started
-    shelf = evaluate(predictor, synthetic_dataset(test_seeds, SyntheticSpec(random_seconds=0, shelf_goals=6)), mc_samples=30)
-    recorded = evaluate(predictor, synthetic_dataset(test_seeds, SyntheticSpec(shelf_goals=0, styles=("recorded",))), mc_samples=30)
+    shelf = evaluate(predictor, tests["demos"], mc_samples=30)
+    recorded = evaluate(predictor, tests["recorded"], mc_samples=30)
     summary = {
         "model": str(args.out.relative_to(ROOT)) if args.out.is_relative_to(ROOT) else str(args.out),
         "config": dataclasses.asdict(architecture),

@@ -1,4 +1,5 @@
-"""Concatenating recordings: the columns grown block by block hold exactly what the parts held."""
+"""Concatenating recordings: the columns grown block by block hold exactly what the parts held; virtual subjects
+made in worker processes are the ones made in one."""
 
 import dataclasses
 
@@ -7,6 +8,7 @@ import pytest
 
 from watchdemo.pose import dataset
 from watchdemo.pose.dataset import PoseDataset
+from watchdemo.pose.synthetic import SyntheticSpec, subject_seeds, synthetic_dataset
 
 
 def _recording(rng: np.random.Generator, rows: int, subject: int) -> PoseDataset:
@@ -44,3 +46,13 @@ def test_recordings_streamed_in_are_concatenated_row_for_row_with_their_offsets(
 def test_concatenating_nothing_says_so():
     with pytest.raises(ValueError, match="no recordings"):
         PoseDataset.concatenate(iter([]))
+
+
+def test_subjects_made_in_worker_processes_are_the_same_rows_in_the_same_order():
+    seeds = subject_seeds("train", 5)
+    spec = SyntheticSpec(random_seconds=3, shelf_goals=1, styles=("reaching", "recorded"))
+    alone = synthetic_dataset(seeds, spec, progress=False)
+    shared = synthetic_dataset(seeds, spec, progress=False, workers=2)
+    for field in dataclasses.fields(alone):
+        np.testing.assert_array_equal(getattr(shared, field.name), getattr(alone, field.name), err_msg=field.name)
+    assert list(np.unique(shared.subject)) == list(seeds)

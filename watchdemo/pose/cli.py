@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -74,6 +75,8 @@ def _data_options(parser: argparse.ArgumentParser, subjects: int, what: str) -> 
                             "the seed authors' recorded people), rhythmic (waving, wiping, stirring, hammering), uniform "
                             "(postures drawn uniformly over the joints' range), or several, the subjects split evenly "
                             "(default: reaching)")
+    group.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
+                       help="processes that make the virtual subjects (default: one per core, %(default)s)")
 
 
 def _synthetic_spec(args: argparse.Namespace, shelf_goals: int) -> SyntheticSpec:
@@ -192,8 +195,8 @@ def _training_data(args: argparse.Namespace):
         held_out = subjects[-max(1, len(subjects) // 5):]
         return data.select_subjects(held_out, exclude=True), data.select_subjects(held_out)
     spec = _synthetic_spec(args, args.shelf_goals)
-    train = synthetic_dataset(subject_seeds("train", args.subjects), spec)
-    val = synthetic_dataset(subject_seeds("val", args.val_subjects), spec)
+    train = synthetic_dataset(subject_seeds("train", args.subjects), spec, workers=args.workers)
+    val = synthetic_dataset(subject_seeds("val", args.val_subjects), spec, workers=args.workers)
     return train, val
 
 
@@ -244,7 +247,7 @@ def _eval(args: argparse.Namespace) -> int:
         from watchdemo.pose.synthetic import subject_seeds, synthetic_dataset
 
         seeds = subject_seeds("eval", args.subjects, seed=args.seed)
-        data = synthetic_dataset(seeds, _synthetic_spec(args, shelf_goals=0))
+        data = synthetic_dataset(seeds, _synthetic_spec(args, shelf_goals=0), workers=args.workers)
     report = evaluate(predictor, data, mc_samples=args.mc_samples)
     overall = report["overall"]
     print(f"{'subject':>10} {'wrist':>8} {'elbow':>8} {'combined':>9}  (mean error, cm)")

@@ -18,6 +18,9 @@ reach-and-place demonstrations to shelf goals from a slightly varied standing pl
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -132,7 +135,36 @@ def session_dataset(session: VirtualSession, subject_id: int, read_as: str | Non
     )
 
 
-def synthetic_dataset(seeds: np.ndarray, spec: SyntheticSpec = SyntheticSpec(), progress: bool = True) -> PoseDataset:
-    """Every recording of the subjects ``seeds``, concatenated (subject id = subject seed)."""
-    subjects = tqdm(np.asarray(seeds).tolist(), desc="virtual subjects", disable=not progress)
-    return PoseDataset.concatenate(session_dataset(s, seed) for seed in subjects for s in subject_sessions(seed, spec))
+def subject_datasets(subject_seed: int, spec: SyntheticSpec) -> list[PoseDataset]:
+    """Every recording of one virtual subject, as data sets (subject id = subject seed)."""
+    return [session_dataset(session, subject_seed) for session in subject_sessions(subject_seed, spec)]
+
+
+#: Subjects handed to a worker process at a time (each takes about half a second to make).
+SUBJECTS_PER_TASK = 4
+
+
+def synthetic_dataset(
+    seeds: np.ndarray, spec: SyntheticSpec = SyntheticSpec(), progress: bool = True, workers: int = 1
+) -> PoseDataset:
+    """Every recording of the subjects ``seeds``, concatenated (subject id = subject seed).
+
+    ``workers`` > 1 makes the subjects in that many processes (at most one per
+    :data:`SUBJECTS_PER_TASK` subjects, as starting one takes seconds): the same rows in the same
+    order, as each subject's recordings depend on its seed alone. The workers are spawned, so a
+    script that asks for them must start under ``if __name__ == "__main__":``, as every command
+    and experiment here does.
+    """
+    seeds = np.asarray(seeds).tolist()
+    bar = dict(total=len(seeds), desc="virtual subjects", disable=not progress)
+    workers = min(workers, -(-len(seeds) // SUBJECTS_PER_TASK))
+    if workers <= 1:
+        return _joined(tqdm(map(subject_datasets, seeds, itertools.repeat(spec)), **bar))
+    # Spawned, not forked: a forked child would inherit the caller's torch threads mid-state.
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        recordings = pool.map(subject_datasets, seeds, itertools.repeat(spec), chunksize=SUBJECTS_PER_TASK)
+        return _joined(tqdm(recordings, **bar))
+
+
+def _joined(subjects) -> PoseDataset:
+    return PoseDataset.concatenate(recording for recordings in subjects for recording in recordings)
