@@ -43,10 +43,12 @@ on the recorded postures (``experiments/results/motion_styles_loso.md``).
 
 ``--elbow-acceleration`` gives the network three more inputs, the elbow's acceleration that the
 watch implies (:func:`watchdemo.pose.features.elbow_acceleration`): at 128 units on 150 subjects it
-takes 11-18% off natural motion in the styles trained on (demos: 3-10%) and 14-16% off a style
-left out (``experiments/results/loso_elbow_acceleration.md``). The shipped model does not take
-them: it would need its stages trained again with them from the first (a warm start gains
-nothing). With ``--init`` of a model without them, training goes on from that model with zero
+takes 9-18% off natural motion in the styles trained on (demos: 3-11%) and 9-16% off a style
+left out (``experiments/results/loso_elbow_acceleration.md``); the first stage trained again with
+them (``experiments/models/elbow_first_stage.pt``, 2 h 16 min) is 5-10% closer on natural motion
+and 4% on demos than the shipped first stage (validation loss 0.173 against 0.183). The shipped
+model does not take them: its seven later stages have still to be trained again on that one (a
+warm start of the shipped model gains nothing). With ``--init`` of a model without them, training goes on from that model with zero
 weights from them (:func:`watchdemo.pose.training.with_elbow_acceleration`).
 """
 

@@ -99,8 +99,8 @@ def elbow_acceleration(features: np.ndarray, sequence_start: np.ndarray, lower_a
     ``omega`` the gyro and ``alpha`` its change over :data:`ANGULAR_ACCELERATION_LAG` datagrams. What
     is left of ``lacc`` is how the upper arm swings the elbow about the shoulder, which tells where
     the elbow is. A network given ``lacc``, the gyro and the orientation could compute it, yet given
-    it as well does better: with these three inputs more, a 128-unit LSTM on 150 virtual people is 11-18%
-    closer in the motion styles it trained on (demos: 3-10%) and 14-16% closer in one it did not
+    it as well does better: with these three inputs more, a 128-unit LSTM on 150 virtual people is 9-18%
+    closer in the motion styles it trained on (demos: 3-11%) and 9-16% closer in one it did not
     (``experiments/results/loso_elbow_acceleration.md``). Rows are consecutive datagrams of the
     recordings that ``sequence_start`` marks (as in :class:`~watchdemo.pose.dataset.PoseDataset`); the
     first rows of each look back only to its start. ``lower_arm_m`` is a scalar or one per row.
