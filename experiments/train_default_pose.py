@@ -48,8 +48,9 @@ left out (``experiments/results/loso_elbow_acceleration.md``); the first stage t
 them (``experiments/models/elbow_first_stage.pt``, 2 h 16 min) is 5-10% closer on natural motion
 and 4% on demos than the shipped first stage (validation loss 0.173 against 0.183). The shipped
 model does not take them: its seven later stages have still to be trained again on that one (a
-warm start of the shipped model gains nothing). With ``--init`` of a model without them, training goes on from that model with zero
-weights from them (:func:`watchdemo.pose.training.with_elbow_acceleration`).
+warm start of the shipped model gains nothing). With ``--init`` of a model without them, training
+goes on from that model with zero weights from them
+(:func:`watchdemo.pose.training.with_elbow_acceleration`).
 """
 
 from __future__ import annotations

@@ -151,10 +151,9 @@ def synthetic_dataset(
 
     ``workers`` > 1 makes the subjects in that many processes (at most one per
     :data:`SUBJECTS_PER_TASK` subjects, as starting one takes seconds): the same rows in the same
-    order, as each subject's recordings depend on its seed alone (on 2 cores, 40 subjects took 21-24 s
-    in two, 27-34 s in one). The workers are spawned, so a
-    script that asks for them must start under ``if __name__ == "__main__":``, as every command
-    and experiment here does.
+    order, as each subject's recordings depend on its seed alone (on 2 cores, 40 subjects took
+    21-24 s in two, 27-34 s in one). The workers are spawned, so a script that asks for them must
+    start under ``if __name__ == "__main__":``, as every command and experiment here does.
     """
     seeds = np.asarray(seeds).tolist()
     bar = dict(total=len(seeds), desc="virtual subjects", disable=not progress)
