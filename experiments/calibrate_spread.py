@@ -38,10 +38,12 @@ computes):
   chosen, so the figures are now reported on 36 subjects of draw 5, which nothing saw: 90% region
   91%, correlation 0.45 (0.40 with the first inputs alone, same subjects). These choices were made
   on a 128-unit model shipped before. The same inputs, refitted for each training stage of the
-  192-unit model shipped since (its 192 numbers of state), reach 0.50-0.53 on the calibration subjects and,
+  192-unit model shipped next (its 192 numbers of state), reach 0.50-0.53 on the calibration subjects and,
   on draw 5, 90% regions of 89-90%, 50% regions of 58-61% and correlations of 0.46-0.50
-  (``experiments/results/pose_stages.md``); for the shipped model, its eighth stage, 0.521 and, on
-  draw 5, 90%, 61% and 0.496 (NLL -6.37).
+  (``experiments/results/pose_stages.md``; its eighth stage: 0.521, and 90%, 61%, 0.496, NLL -6.37).
+  For the shipped model, that network given the elbow's acceleration too, 0.521 and, on draw 5,
+  90%, 64% and 0.479 (NLL -6.61): its error is smaller (3.74 cm combined on these subjects, against
+  4.0), while what the spread can tell of it is no more.
 
 Much of what remains is per subject: each subject's mean error alone correlates 0.38 with the error,
 while on the 36 reported subjects a subject's mean spread follows their mean error with only 0.25

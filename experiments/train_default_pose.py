@@ -1,7 +1,8 @@
 """Train the pose model shipped in the package (``watchdemo/pose/default_model.pt``).
 
     .venv/bin/python experiments/train_default_pose.py [--out PATH] [--subjects N] [--styles STYLE...] [--minutes M]
-        [--lstm-hidden W] [--lstm-layers L] [--elbow-acceleration] [--init MODEL.pt --learning-rate LR]
+        [--lstm-hidden W] [--lstm-layers L] [--no-elbow-acceleration] [--init MODEL.pt --learning-rate LR]
+        [--cache DIR]
 
 Virtual subjects from the ``train`` seed range (see :mod:`watchdemo.pose.synthetic`), early stopping
 on ``val`` subjects, evaluation on fresh ``eval`` subjects (seed 0) doing natural motion (in the
@@ -12,49 +13,44 @@ Then ``experiments/calibrate_spread.py --styles ... --write`` fits the model's s
 subjects of the same styles.
 
 The shipped model is trained in eight stages. The defaults are the first: a 192-unit, two-layer
-LSTM, 400 subjects, a third in each motion style, 360 epochs with the learning rate annealed along
-a cosine to 5% (2 h 7 min here at one thread; ``experiments/results/default_pose_first_stage.json``).
-Each later stage goes on from the one before on 400 more subjects (800, 1,200, ... 3,200), at a
-lower rate::
+LSTM given the elbow's acceleration that the watch implies as well as the watch's readings
+(:func:`watchdemo.pose.features.elbow_acceleration`, three inputs more), 400 subjects, a third in
+each motion style, 360 epochs with the learning rate annealed along a cosine to 5% (2 h 16 min
+here at one thread; ``experiments/results/elbow_first_stage.json``). Each later stage goes on from
+the one before on 400 more subjects (800, 1,200, ... 3,200), at a lower rate::
 
     experiments/train_default_pose.py --init PREVIOUS_STAGE.pt --subjects N --epochs 100 \
-        --learning-rate 3e-4 --final-lr-fraction 0.1
+        --learning-rate 3e-4 --final-lr-fraction 0.1 --threads 2 --cache DIR
 
-(15-30 min each at one thread, and 5-21 min to make the subjects). The seventh stage (2,800
-subjects) peaked at 20.8 GB of this 24 GB machine; the eighth (3,200, 33.9M rows) at 14.3 GB, since
-training encodes its targets in chunks
-(:data:`watchdemo.pose.training.TARGET_CHUNK_ROWS`). Making the subjects and encoding the targets
-have since stopped holding them twice: ``experiments/bench_training_memory.py --subjects 3200``
-(the same subjects, one short epoch) peaks at 8.57 GB. On held-out
-subjects (eval draw 0) the combined error on reaching, recorded and demos goes from 5.6, 6.3 and
-3.1 cm (first stage, validation loss 0.183) to 4.5, 5.4 and 2.5 (eighth, 0.161);
-every stage's training record is ``experiments/results/default_pose_*_stage.json`` (the shipped
-one's ``default_pose.json``) and ``experiments/results/pose_stages.md`` compares them all.
-The validation subjects chose each step: the same 100 epochs on the first stage's own
-400 subjects gave 5.4, 6.3 and 3.1, validation loss 0.182
-(``experiments/results/candidate_pose_warm400.json``), and the third stage at a third of the rate
-5.2, 6.0 and 2.8, 0.174 (``experiments/results/candidate_pose_warm1200_lr1e-4.json``).
+(23-28 min each at two threads; with ``--cache`` each makes only its 400 new subjects, 2-3 min).
+On held-out subjects (eval draw 0) the combined error on reaching, recorded and demos goes from
+5.0, 6.0 and 3.0 cm (first stage, validation loss 0.173) to 4.2, 5.0 and 2.4 (eighth, 0.153).
+Every stage's training record is ``experiments/results/elbow_*_stage.json`` (the shipped one's
+``default_pose.json``), and ``experiments/results/loso_elbow_acceleration.md`` compares each with
+the same stage without the inputs (``--no-elbow-acceleration``): the line of stages shipped
+before, whose records are ``experiments/results/default_pose_*_stage.json`` and whose figures
+downstream ``experiments/results/pose_stages.md`` keeps. At every stage the inputs take
+0.007-0.009 off the validation loss, as much as three to four stages of 400 more subjects; without
+them the eighth stage reaches 0.161 and 4.5, 5.4 and 2.5 cm. Training at 2,800 subjects peaked at
+20.8 GB of this 24 GB machine before training encoded its targets in chunks
+(:data:`watchdemo.pose.training.TARGET_CHUNK_ROWS`) and making the subjects stopped holding them
+twice: ``experiments/bench_training_memory.py --subjects 3200`` (the same subjects, one short
+epoch) now peaks at 8.57 GB.
+
+The validation subjects chose each step (these comparisons are of the line without the inputs):
+the same 100 epochs on the first stage's own 400 subjects gave 5.4, 6.3 and 3.1, validation loss
+0.182 (``experiments/results/candidate_pose_warm400.json``), and the third stage at a third of the
+rate 5.2, 6.0 and 2.8, 0.174 (``experiments/results/candidate_pose_warm1200_lr1e-4.json``).
 The first stage is 5-7% closer than the same recipe at 128 units (6.0, 6.8, 5.6 and 3.4; validation
 loss 0.194); a third layer of 128 units learned no faster than two (0.220 against 0.222 after 120
 epochs). With 240 epochs at a constant rate the 128-unit model's validation loss was still falling
 (0.204 at the end, against 0.193), and it was 0.3-0.6 cm worse everywhere. The model shipped
 before those, trained on ``reaching`` alone (200 subjects), was as good on reaching and 11 cm worse
-on the recorded postures (``experiments/results/motion_styles_loso.md``).
-
-``--elbow-acceleration`` gives the network three more inputs, the elbow's acceleration that the
-watch implies (:func:`watchdemo.pose.features.elbow_acceleration`): at 128 units on 150 subjects it
-takes 9-18% off natural motion in the styles trained on (demos: 3-11%) and 9-16% off a style
-left out (``experiments/results/loso_elbow_acceleration.md``). The shipped stages trained again
-with them (the latest in ``experiments/models/elbow_stage.pt``) run ahead of the shipped ones: the
-first (2 h 16 min) is 5-10% closer on natural motion and 4% on demos (validation loss 0.173
-against 0.183), the second as close as the shipped fifth (0.167), the third as the seventh
-(0.164), the fourth as the eighth, the shipped model (0.161), and the fifth (2,000 subjects) beats
-it: 0.159; 4.39, 5.15 and 2.42 cm on reaching, recorded and demos against 4.53, 5.39 and 2.47.
-The shipped model does not take them yet (a warm start of the shipped model gains nothing): the
-last stage replaces it once its figures downstream are measured. With ``--init`` of a model
-without them, training goes on from that model with zero weights from them
+on the recorded postures (``experiments/results/motion_styles_loso.md``). Given the elbow's
+acceleration as a warm start (zero weights from the new inputs, 30 epochs on 400 of its subjects),
+the line without them gained nothing, so the line was trained again from its first stage. With
+``--init`` of a model without them, training goes on from that model with zero weights from them
 (:func:`watchdemo.pose.training.with_elbow_acceleration`).
-``--cache DIR`` keeps the subjects made, so that each stage makes only its 400 new ones.
 """
 
 from __future__ import annotations
@@ -79,8 +75,11 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The shipped model's architecture: a stateful LSTM, carried along the whole recording (one step
 #: per datagram, so it filters the barometer and integrates motion over seconds, and streaming
 #: costs one LSTM step plus the MC-dropout head per datagram).
+#: The elbow's acceleration takes as much off the validation loss as three to four training stages
+#: (``experiments/results/loso_elbow_acceleration.md``).
 MODEL = PoseModelConfig(
-    arch="lstm", target="sixd", stateful=True, lstm_hidden=192, lstm_layers=2, head_hidden=128, head_layers=2
+    arch="lstm", target="sixd", stateful=True, lstm_hidden=192, lstm_layers=2, head_hidden=128, head_layers=2,
+    elbow_acceleration=True,
 )
 #: The shipped model's motion styles. Not ``uniform``: in a mixture it cost 0.9 cm on ``reaching``
 #: and helped on only one of two styles left out (``experiments/results/loso_uniform_style.md``).
@@ -111,10 +110,11 @@ def main() -> None:
                              "%(default)s)")
     parser.add_argument("--lstm-hidden", type=int, default=MODEL.lstm_hidden, help="LSTM width (default: the shipped model's)")
     parser.add_argument("--lstm-layers", type=int, default=MODEL.lstm_layers, help="LSTM layers (default: the shipped model's)")
-    parser.add_argument("--elbow-acceleration", action="store_true",
+    parser.add_argument("--elbow-acceleration", action=argparse.BooleanOptionalAction, default=MODEL.elbow_acceleration,
                         help="also give the network the elbow's acceleration the watch implies (3 inputs more; "
-                             "experiments/results/loso_elbow_acceleration.md); with --init of a model without "
-                             "them, it goes on from that model with zero weights from them")
+                             "default: the shipped model's, on; experiments/results/loso_elbow_acceleration.md); "
+                             "with --init of a model without them, it goes on from that model with zero weights "
+                             "from them")
     parser.add_argument("--init", type=Path, default=None,
                         help="go on training this model file (same architecture) instead of a new one")
     parser.add_argument("--learning-rate", type=float, default=1e-3, help="initial learning rate")

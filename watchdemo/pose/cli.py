@@ -111,8 +111,8 @@ def _register_train(commands: argparse._SubParsersAction) -> None:
             "random motion and reach-and-place demos, early stopping on separate validation subjects. CSV data: "
             "one subject per file; the last fifth of the files (at least one) validates. Paper defaults: MAE "
             "loss, Adam at 1e-3, early stopping after 10 epochs without improvement, a windowed LSTM. The "
-            "shipped model's first training stage is --stateful --hidden 192 --subjects 400 --styles reaching "
-            "recorded rhythmic --shelf-goals 6 --epochs 360 --patience 40 --final-lr-fraction 0.05; seven more "
+            "shipped model's first training stage is --stateful --hidden 192 --elbow-acceleration --subjects 400 "
+            "--styles reaching recorded rhythmic --shelf-goals 6 --epochs 360 --patience 40 --final-lr-fraction 0.05; seven more "
             "go on from it on 400 more subjects each, up to 3,200 (experiments/train_default_pose.py --init)."
         ),
     )

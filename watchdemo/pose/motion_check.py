@@ -5,8 +5,8 @@ acceleration integrated over the interval (``live/wrist_motion.py`` dead-reckons
 it within 1.6 cm). An arm estimate with the elbow in the wrong place moves its wrist differently
 from the watch: it speeds up where the watch did not, or stays put while the watch moved. How far
 the two disagree is evidence of how wrong the estimate is, which the estimate's own spread does not
-see. On the shipped model's calibration subjects (validation subjects the difficulty model was not
-fitted on) these features raise its correlation with the wrist error from 0.455 to 0.493, and from
+see. On the calibration subjects of a 128-unit model shipped before (validation subjects the difficulty
+model was not fitted on) these features raise its correlation with the wrist error from 0.455 to 0.493, and from
 0.496 to 0.517 beside the LSTM's state (``experiments/calibrate_spread.py`` records how).
 
 Per datagram and for each window of :data:`WINDOWS` datagrams (0.1, 0.25 and 0.75 s at the app's
