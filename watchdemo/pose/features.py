@@ -54,6 +54,9 @@ def feature_block(prefix: str) -> slice:
     return slice(columns[0], columns[-1] + 1)
 
 
+_DT, _GYRO, _LACC, _ROT6D = WATCH_FEATURES.index("dt"), feature_block("gyro"), feature_block("lacc"), feature_block("rot6d")
+
+
 def feature_names(with_arm_lengths: bool) -> tuple[str, ...]:
     """Names of the feature columns a model with or without arm-length inputs sees."""
     return WATCH_FEATURES + (ARM_FEATURES if with_arm_lengths else ())
@@ -115,15 +118,31 @@ def elbow_acceleration(features: np.ndarray, sequence_start: np.ndarray, lower_a
     return out
 
 
+def latest_elbow_acceleration(recent: np.ndarray, lower_arm_m: float) -> np.ndarray:
+    """:func:`elbow_acceleration` at the last of ``recent``, ``(3,)`` float32: what a live stream
+    computes per datagram. ``recent`` are the last rows of one recording, up to
+    :data:`ANGULAR_ACCELERATION_LAG` + 1 of them (fewer at its start); the rows before the last
+    are not redone (a streamed datagram's inputs in 100 us against 160, timed side by side)."""
+    recent = np.asarray(recent, dtype=np.float64)
+    span = recent[1:, _DT].sum(keepdims=True)[None]
+    return _about_elbow(recent[-1:], recent[:1, _GYRO], span, np.array([float(lower_arm_m)]))[0].astype(np.float32)
+
+
 def _elbow_acceleration(features: np.ndarray, sequence_start: np.ndarray, lower_arm_m: np.ndarray) -> np.ndarray:
     """:func:`elbow_acceleration` of rows few enough to work on in float64 at once."""
     f = np.asarray(features, dtype=np.float64)
     rows = np.arange(len(f))
     back = np.maximum(rows - ANGULAR_ACCELERATION_LAG, sequence_start)
-    elapsed = np.cumsum(f[:, WATCH_FEATURES.index("dt")])
+    elapsed = np.cumsum(f[:, _DT])
     span = (elapsed - elapsed[back])[:, None]
-    gyro = f[:, feature_block("gyro")]
-    alpha = np.divide(gyro - gyro[back], span, out=np.zeros_like(gyro), where=span > 1e-4)
+    return _about_elbow(f, f[back, _GYRO], span, lower_arm_m)
+
+
+def _about_elbow(f: np.ndarray, gyro_before: np.ndarray, span: np.ndarray, lower_arm_m: np.ndarray) -> np.ndarray:
+    """The elbow's acceleration, body frame ``(N, 3)``, at float64 rows ``f``, given the gyro
+    :data:`ANGULAR_ACCELERATION_LAG` rows back and the seconds ``span`` ``(N, 1)`` since."""
+    gyro = f[:, _GYRO]
+    alpha = np.divide(gyro - gyro_before, span, out=np.zeros_like(gyro), where=span > 1e-4)
     lever = lower_arm_m[:, None] - WATCH_BACK_FROM_WRIST_M
     # With l = lever * x: alpha x l = lever (0, alpha_z, -alpha_y) and omega x (omega x l) =
     # lever (omega_x omega - |omega|^2 x), written out (np.cross costs a streamed datagram 20 us a call).
@@ -131,8 +150,8 @@ def _elbow_acceleration(features: np.ndarray, sequence_start: np.ndarray, lower_
     about_elbow[:, 0] -= (gyro**2).sum(axis=1)
     about_elbow[:, 1] += alpha[:, 2]
     about_elbow[:, 2] -= alpha[:, 1]
-    elbow_in_device = f[:, feature_block("lacc")] - lever * about_elbow
-    orientation = sixd_to_matrix(f[:, feature_block("rot6d")])
+    elbow_in_device = f[:, _LACC] - lever * about_elbow
+    orientation = sixd_to_matrix(f[:, _ROT6D])
     return np.einsum("nij,nj->ni", orientation, elbow_in_device)
 
 

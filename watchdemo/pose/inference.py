@@ -315,8 +315,7 @@ class StreamingPredictor:
         if not config.elbow_acceleration:
             return row
         self._recent.append(row)
-        recent = np.stack(self._recent)
-        return config.inputs(recent, np.zeros(len(recent), dtype=np.int64), self.lower_arm_m)[-1]
+        return config.latest_inputs(np.stack(self._recent), self.lower_arm_m)
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")

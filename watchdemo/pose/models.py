@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from watchdemo.core.files import atomic_path
-from watchdemo.pose.features import ELBOW_FEATURES, elbow_acceleration
+from watchdemo.pose.features import ELBOW_FEATURES, elbow_acceleration, latest_elbow_acceleration
 from watchdemo.pose.targets import TARGET_SIZES, check_target
 
 FILE_FORMAT = "watchdemo-pose-model-1"
@@ -85,6 +85,15 @@ class PoseModelConfig:
             return np.ascontiguousarray(given, dtype=np.float32)
         derived = elbow_acceleration(features, sequence_start, lower_arm_m)
         return np.concatenate([given, derived], axis=1, dtype=np.float32)
+
+    def latest_inputs(self, recent: np.ndarray, lower_arm_m: float) -> np.ndarray:
+        """The ``(n_features,)`` inputs at the last of the feature rows ``recent`` of a stream,
+        which reach back :data:`~watchdemo.pose.features.ANGULAR_ACCELERATION_LAG` rows (fewer at
+        its start): the last row of :meth:`inputs` over the whole stream, at a datagram's cost."""
+        given = recent[-1, : 22 if self.with_arm_lengths else 20]
+        if not self.elbow_acceleration:
+            return np.ascontiguousarray(given, dtype=np.float32)
+        return np.concatenate([given, latest_elbow_acceleration(recent, lower_arm_m)], dtype=np.float32)
 
     @property
     def trunk_width(self) -> int:
