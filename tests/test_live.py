@@ -64,19 +64,23 @@ def test_following_moves_the_gate_starts_at_the_estimate_and_then_goes_by_the_wa
         gate.update(k * 10 * MS, wrist + [0.0, 0.1, 0.0], 0.05, False, start + [0.04, 0.0, 0.0])
     moved = placement.body_to_world(wrist + [0.04, 0.0, 0.0])  # body x is world y, facing 90 degrees
     assert np.allclose(gate.target(4000 * MS), moved, atol=1e-4)
-    # An estimate that parts from the dead reckoning by more than REANCHOR_M starts the moves again from it.
+    # An estimate that parts from the dead reckoning by more than REANCHOR_M while the wrist holds
+    # still is the estimate drifting: the robot holds still too.
     far = wrist + [0.2, 0.28, 0.0]  # 32 cm from where the watch's moves put the wrist
     assert np.linalg.norm(far - wrist - [0.04, 0.0, 0.0]) > REANCHOR_M
-    gate.update(4010 * MS, far, 0.05, False, start + [0.04, 0.0, 0.0])
-    for k in range(402, 600):
+    for k in range(401, 500):
         gate.update(k * 10 * MS, far, 0.05, False, start + [0.04, 0.0, 0.0])
-    assert np.allclose(gate.target(6000 * MS), placement.body_to_world(far), atol=1e-4)
+    assert np.allclose(gate.target(5000 * MS), moved, atol=1e-4)
+    # Once the wrist moves, the moves start again from the estimate.
+    for k in range(500, 700):
+        gate.update(k * 10 * MS, far, 0.05, False, start + [0.041, 0.0, 0.0])
+    assert np.allclose(gate.target(7000 * MS), placement.body_to_world(far), atol=1e-4)
     gate.restart()  # "follow me" again: anchored afresh at the next trusted estimate
-    gate.update(6010 * MS, wrist, 0.05, False, start + [0.3, 0.3, 0.3])
-    assert np.allclose(gate.target(6010 * MS), placement.body_to_world(wrist))
+    gate.update(7010 * MS, wrist, 0.05, False, start + [0.3, 0.3, 0.3])
+    assert np.allclose(gate.target(7010 * MS), placement.body_to_world(wrist))
     # A move down through the floor of the box slides along it; the move back up comes back at once.
     low = gate_workspace()[0][2]
-    for k in range(602, 800):
+    for k in range(702, 800):
         gate.update(k * 10 * MS, wrist, 0.05, False, start + [0.3, 0.3, 0.0])
     assert gate.target(8000 * MS)[2] == pytest.approx(low) and gate.counts.held["workspace"] == 0
     for k in range(800, 1000):

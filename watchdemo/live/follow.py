@@ -22,11 +22,16 @@ watch's linear acceleration (:mod:`watchdemo.live.wrist_motion`), from where the
 wrist when following began. Spread and modes are still read off the estimate; a move that would
 leave the workspace slides along its wall instead (as a mouse pointer does at the screen's edge: a
 move back comes back at once, where a hold would wait for the person to undo all of it); where the
-moved wrist and the estimate part by more than :data:`REANCHOR_M`, the moves start again from the
-estimate. The estimate's own moves err by about a guiding move's size, dead reckoning's by a
-quarter of it (4.8 and 1.6 cm on moves of 6.6 cm, ``experiments/relative_moves.py``), and with
-them all 20 of the intervention's virtual people place their cube, 1.1 cm from the square's centre
-in 21 s, where following places 9 of 20 do, 3.6 cm off in 43 s (``experiments/intervention.py``).
+moved wrist and the estimate part by more than :data:`REANCHOR_M` while the wrist moves, the moves
+start again from the estimate. A long fast move's dead reckoning can run 30-70 cm off (raising
+the arm to say "follow me"), while that of a wrist the watch judges still does not move at all,
+so what parts the two during a hold is the estimate drifting, and the robot holds still as the
+person does: on a busy machine, starting again in holds had put the tool where estimates 17-30 cm
+off said, from dead reckoning 9-14 cm off (tuning seed 4 beside another process). The estimate's
+own moves err by about a guiding move's size, dead reckoning's by a quarter of it (7.4 and 1.6 cm
+on moves of 6.6 cm, ``experiments/relative_moves.py``), and with them all 20 of the intervention's
+virtual people place their cube, 1.3 cm from the square's centre in 21 s, where following places
+5 of 20 do, 4.8 cm off in 44 s (``experiments/intervention.py``).
 ``follow="places"`` follows the estimate itself, as the seed paper does.
 
 What is geometrically safe (the table, the tray) and how fast the tool may move is the scene's
@@ -112,6 +117,7 @@ class FollowGate:
         self._last_ns: int | None = None
         self._stalled = False
         self._anchor: tuple[np.ndarray, np.ndarray] | None = None  # (estimate, displacement) in the world
+        self._last_moved: np.ndarray | None = None  # the last datagram's displacement, world frame
 
     def update(self, receive_ns: int, wrist_body: np.ndarray, spread_m: float, multimodal: bool,
                moved_body: np.ndarray | None = None) -> str | None:
@@ -170,7 +176,11 @@ class FollowGate:
     def _moved(self, estimate: np.ndarray, moved_body: np.ndarray) -> np.ndarray:
         """Where the wrist's moves since the anchor have taken it, world frame (see the module docstring)."""
         moved = self.placement.body_to_world(moved_body) - self.placement.body_to_world(np.zeros(3))
-        if self._anchor is None or np.linalg.norm(self._anchor[0] + moved - self._anchor[1] - estimate) > REANCHOR_M:
+        # While the wrist holds still, its dead-reckoned displacement stands exactly still too.
+        moving = self._last_moved is None or not np.array_equal(moved, self._last_moved)
+        self._last_moved = moved
+        parted = self._anchor is not None and np.linalg.norm(self._anchor[0] + moved - self._anchor[1] - estimate) > REANCHOR_M
+        if self._anchor is None or (moving and parted):
             self._anchor = (estimate, moved)
         wrist = self._anchor[0] + moved - self._anchor[1]
         inside = np.clip(wrist, self.low, self.high)

@@ -3,8 +3,8 @@
 A person guiding the robot judges moves, not places: the held cube is 3 cm left of the square, so
 the hand goes 3 cm right. The pose estimate places the wrist within about 6 cm, and that error
 wanders: on twelve virtual people nobody tuned on (seeds 100-111, ``experiments/relative_moves.py``)
-the shipped model's estimate of a guiding move of 6.6 cm errs by 4.8 cm, and a still arm's estimate
-drifts 6.1 cm over a 3 s hold (up to 28), so every correction lands centimetres off. The watch
+the shipped model's estimate of a guiding move of 6.6 cm errs by 7.4 cm, and a still arm's estimate
+drifts 8.4 cm over a 3 s hold (up to 34), so every correction lands centimetres off. The watch
 measures its moves better than it shows its place. Its linear acceleration, turned into the body
 frame by the calibrated orientation and integrated twice from one moment of stillness to the next,
 with the velocity's drift taken out so that the move ends at rest (a zero-velocity update, as
