@@ -355,11 +355,17 @@ def _centripetal_segment(p0, p1, p2, p3, samples: int = 64) -> np.ndarray:
 
 
 def _sway(n: int, rng: np.random.Generator) -> np.ndarray:
-    """Slow postural sway of the joints, a quarter of a degree, smooth in time (below about 2 Hz)."""
+    """Slow postural sway of the joints, a quarter of a degree, smooth in time (below about 2 Hz).
+
+    The noise is smoothed as a loop (``mode="wrap"``), so the sway is as large and as slow at a
+    piece's ends as in its middle. Repeating the end sample instead made it 7 times as large and 9
+    times as fast at the start (ad-hoc, 20,000 draws): every segment of the live benchmark's
+    virtual person began with the hand moving 1-3 cm in 0.3 s, which the robot followed.
+    """
     from scipy.ndimage import gaussian_filter1d
 
     sigma = 0.12 * MOTION_RATE_HZ
-    noise = gaussian_filter1d(rng.normal(0.0, 1.0, size=(n, 5)), sigma, axis=0, mode="nearest")
+    noise = gaussian_filter1d(rng.normal(0.0, 1.0, size=(n, 5)), sigma, axis=0, mode="wrap")
     return noise * (np.radians(0.25) / np.sqrt(1.0 / (2.0 * np.sqrt(np.pi) * sigma)))
 
 
