@@ -54,7 +54,8 @@ def feature_block(prefix: str) -> slice:
     return slice(columns[0], columns[-1] + 1)
 
 
-_DT, _GYRO, _LACC, _ROT6D = WATCH_FEATURES.index("dt"), feature_block("gyro"), feature_block("lacc"), feature_block("rot6d")
+_DT = WATCH_FEATURES.index("dt")
+_GYRO, _LACC, _ROT6D = (feature_block(name) for name in ("gyro", "lacc", "rot6d"))
 
 
 def feature_names(with_arm_lengths: bool) -> tuple[str, ...]:

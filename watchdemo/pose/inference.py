@@ -309,13 +309,10 @@ class StreamingPredictor:
         return _summarise(elbow, wrist, row[None], upper, lower, spread, return_samples, (motion, trunk.numpy()))
 
     def _inputs(self, row: np.ndarray) -> np.ndarray:
-        """The model's inputs at this datagram's feature row: the row itself, or with the derived
-        inputs that look back a few datagrams, from the rows kept since the stream began."""
-        config = self.predictor.model.config
-        if not config.elbow_acceleration:
-            return row
+        """The model's inputs at this datagram's feature row, with any derived inputs that look back
+        a few datagrams, from the rows kept since the stream began."""
         self._recent.append(row)
-        return config.latest_inputs(np.stack(self._recent), self.lower_arm_m)
+        return self.predictor.model.config.latest_inputs(np.stack(self._recent), self.lower_arm_m)
 
 
 _UNCALIBRATED = Calibration(heading_rad=0.0, reference_pressure_hpa=0.0, source="none")

@@ -74,13 +74,18 @@ class PoseModelConfig:
 
     @property
     def n_features(self) -> int:
-        return (22 if self.with_arm_lengths else 20) + (len(ELBOW_FEATURES) if self.elbow_acceleration else 0)
+        return self._given_columns + (len(ELBOW_FEATURES) if self.elbow_acceleration else 0)
+
+    @property
+    def _given_columns(self) -> int:
+        """Feature columns taken as they are: the watch's 20, and the arm lengths where it takes them."""
+        return 22 if self.with_arm_lengths else 20
 
     def inputs(self, features: np.ndarray, sequence_start: np.ndarray, lower_arm_m) -> np.ndarray:
         """The ``(N, n_features)`` float32 columns this network takes, from feature rows ``(N, >= 20)``
         of consecutive datagrams (arm lengths included where it takes them); ``sequence_start`` and
         ``lower_arm_m`` as for :func:`~watchdemo.pose.features.elbow_acceleration`."""
-        given = features[:, : 22 if self.with_arm_lengths else 20]
+        given = features[:, : self._given_columns]
         if not self.elbow_acceleration:
             return np.ascontiguousarray(given, dtype=np.float32)
         derived = elbow_acceleration(features, sequence_start, lower_arm_m)
@@ -90,7 +95,7 @@ class PoseModelConfig:
         """The ``(n_features,)`` inputs at the last of the feature rows ``recent`` of a stream,
         which reach back :data:`~watchdemo.pose.features.ANGULAR_ACCELERATION_LAG` rows (fewer at
         its start): the last row of :meth:`inputs` over the whole stream, at a datagram's cost."""
-        given = recent[-1, : 22 if self.with_arm_lengths else 20]
+        given = recent[-1, : self._given_columns]
         if not self.elbow_acceleration:
             return np.ascontiguousarray(given, dtype=np.float32)
         return np.concatenate([given, latest_elbow_acceleration(recent, lower_arm_m)], dtype=np.float32)
