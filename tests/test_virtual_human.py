@@ -144,3 +144,22 @@ def test_a_file_that_is_not_a_truth_file_is_one_clear_error(tmp_path):
     for name in ("other.npz", "garbage.npz", "missing.npz"):
         with pytest.raises(UserError, match="not a virtual-watch truth file"):
             read_truth(tmp_path / name)
+
+
+def test_a_held_pose_sways_as_little_at_its_start_as_in_its_middle():
+    # The live benchmark's person builds each segment on its own: a sway that started faster (as
+    # smoothing by repeating the end sample made it, 9 times) moved the hand 1-3 cm in every hold.
+    from watchdemo.sim.virtual_human import MOTION_RATE_HZ, RELAXED, MotionBuilder, Phase, sample_subject
+
+    window = int(0.3 * MOTION_RATE_HZ)
+    start, middle = [], []
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        subject = sample_subject(rng)
+        builder = MotionBuilder(subject, rng, RELAXED)
+        builder.hold(2.0, Phase.IDLE)
+        wrist = builder.build().positions(subject)[1]
+        path = np.linalg.norm(np.diff(wrist, axis=0), axis=1)
+        start.append(path[:window].sum())
+        middle.append(path[len(path) // 2 : len(path) // 2 + window].sum())
+    assert np.mean(start) < 1.5 * np.mean(middle)
